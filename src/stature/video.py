@@ -7,7 +7,9 @@
 from __future__ import annotations
 
 import os
+import queue
 import sys
+import threading
 from dataclasses import dataclass
 from typing import Callable, Iterator
 
@@ -62,30 +64,83 @@ class VideoSource:
         return self.info.frame_count
 
     def frames(self, *, quiet: bool = True, desc: str | None = None,
-               progress: ProgressCallback | None = None, stride: int = 1) -> Iterator[tuple[int, np.ndarray]]:
-        """Yield ``(index, frame)`` for every ``stride``-th frame, with a progress bar unless quiet."""
-        cap = cv2.VideoCapture(self.path)
+               progress: ProgressCallback | None = None, stride: int = 1,
+               threaded: bool = False) -> Iterator[tuple[int, np.ndarray]]:
+        """Yield ``(index, frame)`` for every ``stride``-th frame, with a progress bar unless quiet.
+        ``threaded`` decodes on a background thread (a few frames ahead) so decoding overlaps the
+        caller's work; OpenCV releases the GIL while it decodes."""
         total = self.info.frame_count or None
         bar = tqdm(total=total, desc=desc or os.path.basename(self.path), unit="frame",
                    disable=quiet, file=sys.stderr, leave=False, dynamic_ncols=True)
-        index = 0
+        source = _prefetched(self.path, stride) if threaded else _decoded(self.path, stride)
+        done = 0
         try:
-            while True:
-                if stride > 1 and index % stride:
-                    ok = cap.grab()
-                    frame = None
-                else:
-                    ok, frame = cap.read()
-                if not ok:
-                    break
-                if frame is not None:
-                    yield index, frame
-                index += 1
-                bar.update(1)
+            for index, frame in source:
+                yield index, frame
+                bar.update(index + 1 - done)
+                done = index + 1
                 if progress is not None and total:
-                    progress(min(1.0, index / total))
+                    progress(min(1.0, done / total))
         finally:
-            cap.release()
+            source.close()
             bar.close()
         if progress is not None:
             progress(1.0)
+
+
+def _decoded(path: str, stride: int) -> Iterator[tuple[int, np.ndarray]]:
+    cap = cv2.VideoCapture(path)
+    index = 0
+    try:
+        while True:
+            if stride > 1 and index % stride:
+                if not cap.grab():
+                    return
+            else:
+                ok, frame = cap.read()
+                if not ok:
+                    return
+                yield index, frame
+            index += 1
+    finally:
+        cap.release()
+
+
+def _prefetched(path: str, stride: int, depth: int = 4) -> Iterator[tuple[int, np.ndarray]]:
+    """``_decoded`` run on its own thread, handing frames over through a small queue."""
+    q: queue.Queue = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+    end = object()
+
+    def work():
+        gen = _decoded(path, stride)
+        try:
+            for item in gen:
+                while not stop.is_set():
+                    try:
+                        q.put(item, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if stop.is_set():
+                    return
+        finally:
+            gen.close()
+            q.put(end)
+
+    thread = threading.Thread(target=work, name="stature-decode", daemon=True)
+    thread.start()
+    try:
+        while True:
+            item = q.get()
+            if item is end:
+                return
+            yield item
+    finally:
+        stop.set()
+        while thread.is_alive():
+            try:
+                q.get(timeout=0.05)
+            except queue.Empty:
+                pass
+        thread.join()
