@@ -1,0 +1,257 @@
+"""Background subtraction: which pixels of a frame belong to something that is not the empty scene.
+
+Every model answers ``apply(frame) -> mask`` (uint8: ``BACKGROUND`` 0, ``SHADOW`` 127,
+``FOREGROUND`` 255) and ``background() -> BGR image | None``. Classification and learning are
+separate: ``apply`` never learns; ``learn(frame, protect)`` updates the model everywhere except in
+the ``protect`` boxes (the people being tracked), so that a person who stands still is not
+absorbed into the background. ``seed(image)`` starts the model from a known empty scene (see
+:func:`bootstrap_background`), so that people in view from the very first frame are not baked
+into the background and leave no phantom "ghost" behind when they move.
+
+Models: ``mog2`` (mixture of Gaussians with shadow detection, the default), ``knn``, ``diff``
+(temporal difference of consecutive frames: the paper's fastest, with holes in still parts),
+``running-average`` (exponential average with a shadow test), ``none`` (no motion mask: the
+silhouette stage falls back to the detector's box).
+"""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+import cv2
+import numpy as np
+
+BACKGROUND = 0
+SHADOW = 127
+FOREGROUND = 255
+
+MOTION_NAMES = ("mog2", "knn", "diff", "running-average", "none")
+
+
+class MotionModel:
+    """Base: a model of the empty scene. Subclasses implement ``apply`` and ``_learn``."""
+
+    name = "base"
+    has_mask = True
+
+    def __init__(self, learning_rate: float = 1.0 / 500):
+        self.learning_rate = float(learning_rate)
+        self._background: np.ndarray | None = None
+
+    def apply(self, frame: np.ndarray) -> np.ndarray | None:
+        raise NotImplementedError
+
+    def seed(self, background_bgr: np.ndarray) -> None:
+        self._background = np.ascontiguousarray(background_bgr)
+
+    def learn(self, frame: np.ndarray, protect: np.ndarray | None = None, rate_scale: float = 1.0) -> None:
+        """Update the model with ``frame``; the boxes in ``protect`` (N, 4 xyxy) keep the old
+        background. ``rate_scale`` multiplies the learning rate (learning every k-th frame with
+        k times the rate keeps the same memory)."""
+        bg = self.background()
+        if protect is not None and len(protect) and bg is not None:
+            frame = frame.copy()
+            for x0, y0, x1, y1 in _clip_boxes(protect, frame.shape):
+                frame[y0:y1, x0:x1] = bg[y0:y1, x0:x1]
+        self._learn(frame, min(1.0, self.learning_rate * rate_scale))
+
+    def _learn(self, frame: np.ndarray, rate: float) -> None:
+        raise NotImplementedError
+
+    def background(self) -> np.ndarray | None:
+        return self._background
+
+
+class _OpenCVSubtractor(MotionModel):
+    """Shared body of OpenCV's MOG2 and KNN subtractors (classify with rate 0, learn separately)."""
+
+    def __init__(self, subtractor, learning_rate: float):
+        super().__init__(learning_rate)
+        self.sub = subtractor
+        self._seeded = False
+        self._bg_cache: np.ndarray | None = None
+
+    def apply(self, frame: np.ndarray) -> np.ndarray:
+        if not self._seeded:  # no bootstrap: the first frame is the background (the paper's way)
+            self.seed(frame)
+        return self.sub.apply(frame, learningRate=0.0)
+
+    def seed(self, background_bgr: np.ndarray) -> None:
+        for _ in range(self._seed_repeats):
+            self.sub.apply(background_bgr, learningRate=self._seed_rate)
+        self._seeded = True
+        self._bg_cache = None
+
+    def _learn(self, frame: np.ndarray, rate: float) -> None:
+        self.sub.apply(frame, learningRate=rate)
+        self._bg_cache = None
+
+    def background(self) -> np.ndarray | None:
+        if not self._seeded:
+            return None
+        if self._bg_cache is None:
+            self._bg_cache = self.sub.getBackgroundImage()
+        return self._bg_cache
+
+
+class MOG2Motion(_OpenCVSubtractor):
+    name = "mog2"
+    _seed_repeats = 1
+    _seed_rate = 1.0  # rate 1 re-initialises MOG2 from the given image
+
+    def __init__(self, learning_rate: float = 1.0 / 500, var_threshold: float = 16.0,
+                 shadows: bool = True, shadow_threshold: float = 0.5):
+        sub = cv2.createBackgroundSubtractorMOG2(history=500, varThreshold=var_threshold, detectShadows=shadows)
+        sub.setShadowThreshold(shadow_threshold)
+        super().__init__(sub, learning_rate)
+
+
+class KNNMotion(_OpenCVSubtractor):
+    name = "knn"
+    _seed_repeats = 5
+    _seed_rate = -1.0  # KNN needs a few samples per pixel; rate 1 does not initialise it
+
+    def __init__(self, learning_rate: float = 1.0 / 500, dist2_threshold: float = 400.0, shadows: bool = True):
+        sub = cv2.createBackgroundSubtractorKNN(history=500, dist2Threshold=dist2_threshold, detectShadows=shadows)
+        super().__init__(sub, learning_rate)
+
+
+class RunningAverageMotion(MotionModel):
+    """Exponential running average of the scene; foreground where any channel differs by more
+    than ``threshold`` grey levels, relabelled ``SHADOW`` where the difference is a plain darkening."""
+
+    name = "running-average"
+
+    def __init__(self, learning_rate: float = 1.0 / 500, threshold: float = 25.0):
+        super().__init__(learning_rate)
+        self.threshold = float(threshold)
+        self._avg: np.ndarray | None = None
+
+    def seed(self, background_bgr: np.ndarray) -> None:
+        self._avg = background_bgr.astype(np.float32)
+        self._background = background_bgr.copy()
+
+    def apply(self, frame: np.ndarray) -> np.ndarray:
+        if self._avg is None:
+            self.seed(frame)
+        diff = cv2.absdiff(frame, self._background)
+        moving = diff.max(axis=2) > self.threshold
+        mask = np.where(moving, FOREGROUND, BACKGROUND).astype(np.uint8)
+        mask[moving & shadow_like(frame, self._background)] = SHADOW
+        return mask
+
+    def _learn(self, frame: np.ndarray, rate: float) -> None:
+        cv2.accumulateWeighted(frame, self._avg, rate)
+        self._background = cv2.convertScaleAbs(self._avg)
+
+
+class TemporalDifferenceMotion(MotionModel):
+    """Pixels that changed since the previous frame (no background model: still parts vanish)."""
+
+    name = "diff"
+
+    def __init__(self, threshold: float = 20.0):
+        super().__init__(0.0)
+        self.threshold = float(threshold)
+        self._previous: np.ndarray | None = None
+
+    def apply(self, frame: np.ndarray) -> np.ndarray:
+        previous = self._previous if self._previous is not None else frame
+        self._previous = frame
+        moving = cv2.absdiff(frame, previous).max(axis=2) > self.threshold
+        return np.where(moving, FOREGROUND, BACKGROUND).astype(np.uint8)
+
+    def learn(self, frame, protect=None, rate_scale: float = 1.0) -> None:
+        return None
+
+
+class NoMotion(MotionModel):
+    """No background subtraction: every detection is taken as it is (head and sole from its box)."""
+
+    name = "none"
+    has_mask = False
+
+    def apply(self, frame: np.ndarray) -> None:
+        return None
+
+    def learn(self, frame, protect=None, rate_scale: float = 1.0) -> None:
+        return None
+
+
+def make_motion(name: str, learning_rate: float = 1.0 / 500) -> MotionModel:
+    if name == "mog2":
+        return MOG2Motion(learning_rate)
+    if name == "knn":
+        return KNNMotion(learning_rate)
+    if name == "running-average":
+        return RunningAverageMotion(learning_rate)
+    if name == "diff":
+        return TemporalDifferenceMotion()
+    if name == "none":
+        return NoMotion()
+    raise ValueError(f"unknown motion model {name!r} (choose from {', '.join(MOTION_NAMES)})")
+
+
+# ---------------------------------------------------------------------- pure helpers
+def shadow_like(frame: np.ndarray, background: np.ndarray, darkest: float = 0.45,
+                lightest: float = 0.95, chroma_tol: float = 0.06) -> np.ndarray:
+    """Boolean mask of pixels that look like the background under a shadow: darker by a ratio in
+    [darkest, lightest] with nearly the same chromaticity."""
+    f = frame.astype(np.float32) + 1.0
+    b = background.astype(np.float32) + 1.0
+    fs, bs = f.sum(axis=2), b.sum(axis=2)
+    ratio = fs / bs
+    chroma = np.abs(f / fs[..., None] - b / bs[..., None]).max(axis=2)
+    return (ratio >= darkest) & (ratio <= lightest) & (chroma <= chroma_tol)
+
+
+def bootstrap_background(frames: Iterable[np.ndarray], people_boxes: Iterable[np.ndarray] | None = None,
+                         pad: float = 0.15) -> np.ndarray:
+    """The empty scene as the per-pixel temporal median of sample frames.
+
+    ``people_boxes`` (one (N, 4) array per frame, e.g. from the person detector) are left out of
+    the median, enlarged by ``pad`` of their size, so that a person who lingers in a place for
+    most of the samples does not stay in the background. Pixels covered in every sample fall back
+    to the plain median."""
+    stack = np.stack([np.asarray(f) for f in frames]).astype(np.float32)
+    if len(stack) == 0:
+        raise ValueError("bootstrap_background needs at least one frame")
+    plain = np.median(stack, axis=0)
+    if people_boxes is None:
+        return np.clip(plain + 0.5, 0, 255).astype(np.uint8)
+    masked = stack.copy()
+    for i, boxes in enumerate(people_boxes):
+        for x0, y0, x1, y1 in _clip_boxes(enlarge_boxes(np.asarray(boxes, float).reshape(-1, 4), pad), stack.shape[1:]):
+            masked[i, y0:y1, x0:x1] = np.nan
+    med = _nan_median0(masked)
+    med = np.where(np.isnan(med), plain, med)
+    return np.clip(med + 0.5, 0, 255).astype(np.uint8)
+
+
+def enlarge_boxes(boxes: np.ndarray, pad: float) -> np.ndarray:
+    """Boxes (N, 4) grown by ``pad`` of their width/height on every side."""
+    b = np.asarray(boxes, float).reshape(-1, 4)
+    w = (b[:, 2] - b[:, 0])[:, None]
+    h = (b[:, 3] - b[:, 1])[:, None]
+    return b + pad * np.hstack([-w, -h, w, h])
+
+
+def _clip_boxes(boxes: np.ndarray, shape) -> list[tuple[int, int, int, int]]:
+    h, w = shape[:2]
+    out = []
+    for x0, y0, x1, y1 in np.asarray(boxes, float).reshape(-1, 4):
+        a, b = int(max(0, np.floor(x0))), int(max(0, np.floor(y0)))
+        c, d = int(min(w, np.ceil(x1))), int(min(h, np.ceil(y1)))
+        if c > a and d > b:
+            out.append((a, b, c, d))
+    return out
+
+
+def _nan_median0(stack: np.ndarray) -> np.ndarray:
+    """Median over axis 0 ignoring NaN (NaN where a pixel has no valid sample); vectorised: sort
+    puts NaN last, then pick the middle of the valid samples of each pixel."""
+    s = np.sort(stack, axis=0)
+    n = np.sum(~np.isnan(stack), axis=0)
+    lo = np.take_along_axis(s, np.maximum((n - 1) // 2, 0)[None], axis=0)[0]
+    hi = np.take_along_axis(s, np.maximum(n // 2, 0)[None], axis=0)[0]
+    return np.where(n > 0, 0.5 * (lo + hi), np.nan)

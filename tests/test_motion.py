@@ -1,0 +1,109 @@
+"""Background subtraction on synthetic arrays: masks, shadows, seeding, protected learning."""
+
+import numpy as np
+import pytest
+
+from stature.motion import (BACKGROUND, FOREGROUND, SHADOW, MOTION_NAMES, bootstrap_background,
+                            enlarge_boxes, make_motion, shadow_like)
+
+
+def _scene(seed=0, noise=1.5):
+    rng = np.random.default_rng(seed)
+    bg = np.zeros((60, 80, 3), np.uint8)
+    bg[:, :40] = (60, 110, 170)
+    bg[:, 40:] = (140, 140, 140)
+
+    def frame(person_at=None, shadow=False):
+        f = bg.astype(float) + rng.normal(0, noise, bg.shape)
+        if person_at is not None:
+            x, y = person_at
+            f[y:y + 20, x:x + 8] = (30, 40, 200)
+        if shadow:
+            f[50:56, 45:75] = bg[50:56, 45:75] * 0.6
+        return np.clip(f, 0, 255).astype(np.uint8)
+
+    return bg, frame
+
+
+@pytest.mark.parametrize("name", ["mog2", "knn", "running-average"])
+def test_seeded_model_finds_person_and_labels_shadow(name):
+    bg, frame = _scene()
+    m = make_motion(name)
+    m.seed(bg)
+    for _ in range(5):
+        m.learn(frame())
+    mask = m.apply(frame(person_at=(50, 10), shadow=True))
+    person = mask[10:30, 50:58]
+    assert (person == FOREGROUND).mean() > 0.95
+    assert (mask[50:56, 60:75] == SHADOW).mean() > 0.8  # plain darkening = shadow, not person
+    outside = np.ones(mask.shape, bool)
+    outside[10:30, 50:58] = False
+    outside[50:56, 45:75] = False
+    assert (mask[outside] == BACKGROUND).mean() > 0.99
+    assert np.abs(m.background().astype(int) - bg).max() <= 8
+
+
+@pytest.mark.parametrize("name", ["mog2", "knn", "running-average"])
+def test_apply_does_not_learn_and_protected_person_is_not_absorbed(name):
+    bg, frame = _scene(1)
+    m = make_motion(name, learning_rate=0.05)
+    m.seed(bg)
+    box = np.array([[48, 8, 60, 32]])
+    for _ in range(60):  # a person standing still, protected by the tracker's box
+        f = frame(person_at=(50, 10))
+        m.apply(f)
+        m.learn(f, protect=box)
+    assert (m.apply(frame(person_at=(50, 10)))[10:30, 50:58] == FOREGROUND).mean() > 0.95
+    for _ in range(60):  # unprotected: absorbed with this fast rate
+        m.learn(frame(person_at=(50, 10)))
+    assert (m.apply(frame(person_at=(50, 10)))[10:30, 50:58] == FOREGROUND).mean() < 0.2
+
+
+def test_unseeded_model_takes_first_frame_as_background():
+    bg, frame = _scene(2)
+    m = make_motion("mog2")
+    first = frame(person_at=(10, 10))
+    assert (m.apply(first) == FOREGROUND).mean() < 0.01
+    later = m.apply(frame())
+    assert (later[10:30, 10:18] == FOREGROUND).mean() > 0.9  # the ghost the paper's approach leaves
+
+
+def test_temporal_difference_and_none():
+    bg, frame = _scene(3)
+    d = make_motion("diff")
+    d.apply(frame(person_at=(10, 10)))
+    mask = d.apply(frame(person_at=(14, 10)))
+    assert mask[10:30, 10:14].mean() > 200 and mask[10:30, 18:22].mean() > 200
+    assert mask[10:30, 14:18].mean() < 50  # overlap of the two positions: a hole
+    n = make_motion("none")
+    assert n.apply(frame()) is None and not n.has_mask
+    assert set(MOTION_NAMES) == {"mog2", "knn", "diff", "running-average", "none"}
+    with pytest.raises(ValueError):
+        make_motion("optical-flow")
+
+
+def test_shadow_like_separates_darkening_from_colour():
+    bg = np.full((4, 4, 3), 150, np.uint8)
+    f = bg.copy()
+    f[0] = 90  # shadow: 60 %
+    f[1] = (150, 60, 60)  # a coloured object
+    f[2] = 20  # a very dark object (dark shoes)
+    s = shadow_like(f, bg)
+    assert s[0].all() and not s[1].any() and not s[2].any() and not s[3].any()
+
+
+def test_bootstrap_median_removes_people_even_when_lingering():
+    bg, frame = _scene(4, noise=0.5)
+    frames, boxes = [], []
+    for i in range(9):
+        x = 10 if i < 6 else 30 + 5 * i  # lingers at x=10 for two thirds of the samples
+        frames.append(frame(person_at=(x, 10)))
+        boxes.append(np.array([[x, 10, x + 8, 30]]))
+    plain = bootstrap_background(frames)
+    assert np.abs(plain[10:30, 10:18].astype(int) - bg[10:30, 10:18]).max() > 50  # median fails
+    masked = bootstrap_background(frames, boxes)
+    assert np.abs(masked.astype(int) - bg).max() <= 3
+
+
+def test_enlarge_boxes():
+    np.testing.assert_allclose(enlarge_boxes(np.array([[10, 20, 30, 60]]), 0.1), [[8, 16, 32, 64]])
