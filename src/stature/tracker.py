@@ -1,0 +1,191 @@
+"""Multi-person tracking: a stable id per person through crossings and brief occlusions.
+
+Each frame's person candidates come with a box and a position (ground-plane metres when the
+camera is known, else the sole pixel) and a gate (how far, in the same units, a person may be
+from where their track predicts). Tracks predict with constant velocity (an alpha-beta filter on
+position and box); detections are matched to tracks by the Hungarian method
+(``scipy.optimize.linear_sum_assignment``) on ``distance / gate + (1 - IoU)``. A detection without
+a reliable position (NaN, e.g. partly hidden behind someone) is matched by box overlap alone.
+
+A new track is tentative until it has ``min_hits`` hits, and dies at its first miss while
+tentative (flicker never becomes a person). A confirmed track coasts on its prediction through
+``max_gap`` missed frames (an occlusion), then ends. Public ids are given at confirmation:
+1, 2, 3, ... in order of confirmation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+UNMATCHED = -1
+_INFEASIBLE = 1e6
+
+
+@dataclass
+class Track:
+    key: int  # internal, unique per track
+    box: np.ndarray  # (4,) last box, xyxy
+    pos: np.ndarray  # (2,) filtered position
+    first_frame: int
+    last_frame: int
+    vel: np.ndarray = field(default_factory=lambda: np.zeros(2))  # per frame
+    box_vel: np.ndarray = field(default_factory=lambda: np.zeros(4))  # per frame
+    hits: int = 1
+    misses: int = 0  # consecutive missed frames
+    id: int = UNMATCHED  # public id, given at confirmation
+    gate: float = 1.0
+
+    @property
+    def confirmed(self) -> bool:
+        return self.id != UNMATCHED
+
+    def predict(self, frame: int) -> tuple[np.ndarray, np.ndarray]:
+        dt = frame - self.last_frame
+        return self.pos + self.vel * dt, self.box + self.box_vel * dt
+
+
+class Tracker:
+    def __init__(self, min_hits: int = 3, max_gap: int = 25, alpha: float = 0.5, beta: float = 0.15,
+                 gate_growth: float = 0.15, duplicate_iou: float = 0.5):
+        self.min_hits = int(min_hits)
+        self.max_gap = int(max_gap)
+        self.alpha, self.beta = float(alpha), float(beta)
+        self.gate_growth = float(gate_growth)  # the gate widens by this fraction per missed frame
+        self.duplicate_iou = float(duplicate_iou)
+        self.tracks: list[Track] = []
+        self.ended: list[Track] = []
+        self._next_key = 0
+        self._next_id = 1
+
+    # ------------------------------------------------------------------ per frame
+    def update(self, frame: int, boxes: np.ndarray, positions: np.ndarray, gates) -> np.ndarray:
+        """Match this frame's detections; returns the track key of each detection (every
+        detection gets one: a matched track or a new tentative one), ``UNMATCHED`` for suppressed
+        duplicates. Use :meth:`public_id` to turn keys into reported ids."""
+        boxes = np.asarray(boxes, float).reshape(-1, 4)
+        positions = np.asarray(positions, float).reshape(-1, 2)
+        gates = np.broadcast_to(np.asarray(gates, float), (len(boxes),))
+        keys = np.full(len(boxes), UNMATCHED, dtype=int)
+        rows, cols = self._assign(frame, boxes, positions, gates)
+        for r, c in zip(rows, cols):
+            self._correct(self.tracks[r], frame, boxes[c], positions[c], gates[c])
+            keys[c] = self.tracks[r].key
+        matched_boxes = boxes[cols] if len(cols) else np.zeros((0, 4))
+        for c in np.setdiff1d(np.arange(len(boxes)), cols):
+            if len(matched_boxes) and overlap_ratio(boxes[c:c + 1], matched_boxes).max() > self.duplicate_iou:
+                continue  # a second box on someone already matched
+            if not np.all(np.isfinite(positions[c])):
+                continue  # no trustworthy position to start a person from
+            keys[c] = self._start(frame, boxes[c], positions[c], gates[c]).key
+            matched_boxes = np.vstack([matched_boxes, boxes[c]])
+        self._age(frame, set(keys[keys != UNMATCHED].tolist()))
+        return keys
+
+    def public_id(self, key: int) -> int:
+        for t in self.tracks:
+            if t.key == key:
+                return t.id
+        for t in self.ended:
+            if t.key == key:
+                return t.id
+        return UNMATCHED
+
+    def finish(self) -> list[Track]:
+        """End every track; returns all confirmed tracks ever seen, by id."""
+        self.ended.extend(self.tracks)
+        self.tracks = []
+        return sorted((t for t in self.ended if t.confirmed), key=lambda t: t.id)
+
+    # ------------------------------------------------------------------ internals
+    def _assign(self, frame, boxes, positions, gates):
+        if not self.tracks or not len(boxes):
+            return np.zeros(0, int), np.zeros(0, int)
+        pred = [t.predict(frame) for t in self.tracks]
+        pred_pos = np.array([p for p, _ in pred])
+        pred_box = np.array([b for _, b in pred])
+        widen = np.array([1.0 + self.gate_growth * t.misses for t in self.tracks])
+        track_gate = np.array([t.gate for t in self.tracks]) * widen
+        gate = np.maximum(track_gate[:, None], gates[None, :])
+        dist = np.linalg.norm(pred_pos[:, None, :] - positions[None, :, :], axis=2) / gate
+        iou = box_iou(pred_box, boxes)
+        no_pos = ~np.all(np.isfinite(positions), axis=1)
+        cost = np.where(no_pos[None, :], 2.0 * (1.0 - iou), dist + (1.0 - iou))
+        feasible = np.where(no_pos[None, :], iou > 0.3, dist <= 1.0)
+        cost = np.where(feasible, cost, _INFEASIBLE)
+        rows, cols = linear_sum_assignment(cost)
+        ok = cost[rows, cols] < _INFEASIBLE
+        return rows[ok], cols[ok]
+
+    def _correct(self, t: Track, frame, box, pos, gate):
+        dt = max(1, frame - t.last_frame)
+        pred_pos, pred_box = t.predict(frame)
+        if np.all(np.isfinite(pos)):
+            r = pos - pred_pos
+            t.pos = pred_pos + self.alpha * r
+            t.vel = t.vel + self.beta * r / dt
+        else:
+            t.pos = pred_pos
+        rb = box - pred_box
+        t.box_vel = t.box_vel + self.beta * rb / dt
+        t.box = box.copy()
+        t.gate = 0.7 * t.gate + 0.3 * float(gate)
+        t.last_frame = frame
+        t.hits += 1
+        t.misses = 0
+        if not t.confirmed and t.hits >= self.min_hits:
+            t.id = self._next_id
+            self._next_id += 1
+
+    def _start(self, frame, box, pos, gate) -> Track:
+        t = Track(self._next_key, box.copy(), pos.copy(), frame, frame, gate=float(gate))
+        self._next_key += 1
+        self.tracks.append(t)
+        if self.min_hits <= 1:
+            t.id = self._next_id
+            self._next_id += 1
+        return t
+
+    def _age(self, frame, seen: set[int]):
+        alive = []
+        for t in self.tracks:
+            if t.key not in seen:
+                t.misses += 1
+            if t.misses == 0 or (t.confirmed and t.misses <= self.max_gap):
+                alive.append(t)
+            else:
+                self.ended.append(t)
+        self.tracks = alive
+        # tentative tracks that died are of no further interest
+        self.ended = [t for t in self.ended if t.confirmed]
+
+
+# ---------------------------------------------------------------------- box geometry (pure)
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU matrix (len(a), len(b)) of xyxy boxes."""
+    a = np.asarray(a, float).reshape(-1, 4)
+    b = np.asarray(b, float).reshape(-1, 4)
+    inter = _intersection(a, b)
+    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    union = area_a[:, None] + area_b[None, :] - inter
+    return np.where(union > 0, inter / np.where(union > 0, union, 1), 0.0)
+
+
+def overlap_ratio(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Intersection over the smaller box's area (len(a), len(b)): 1 when one box contains the other."""
+    a = np.asarray(a, float).reshape(-1, 4)
+    b = np.asarray(b, float).reshape(-1, 4)
+    inter = _intersection(a, b)
+    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    smaller = np.minimum(area_a[:, None], area_b[None, :])
+    return np.where(smaller > 0, inter / np.where(smaller > 0, smaller, 1), 0.0)
+
+
+def _intersection(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    w = np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0])
+    h = np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1])
+    return np.clip(w, 0, None) * np.clip(h, 0, None)
