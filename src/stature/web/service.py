@@ -1,0 +1,107 @@
+"""The app's state and the two actions the API and the pages share: start a calibration, start a
+measurement. Both check everything first (form values, then the upload's content) and leave
+nothing behind when they refuse."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from dataclasses import dataclass
+
+from . import forms
+from .jobs import JobRunner
+from .store import Store, new_job_id
+from .work import ANNOTATED_FILE, CALIBRATION_FILE, CSV_FILE, FRAMES_DIR, RESULT_FILE, listed_key_frames
+
+
+@dataclass
+class Service:
+    store: Store
+    runner: JobRunner
+    max_upload_bytes: int
+
+    # ----------------------------------------------------------------- starting jobs
+    def submit_calibration(self, form, files) -> str:
+        params = forms.calibration_params(form)
+        return self._submit("calibration", params, files.get("video"))
+
+    def submit_measurement(self, form, files) -> str:
+        calibration_id = str(form.get("calibration_id", "") or "").strip()
+        if not calibration_id:
+            raise forms.FormError("calibration_id is required: calibrate first, then pick that calibration")
+        calibration = self.store.get(calibration_id, "calibration")
+        if calibration is None:
+            raise forms.FormError(f"no calibration with id {calibration_id[:40]!r}")
+        if calibration["status"] != "done":
+            raise forms.FormError(f"calibration {calibration_id} is {calibration['status']}, not done: "
+                                  "wait for it to finish or pick another")
+        params = forms.measurement_params(form, calibration["result"])
+        return self._submit("measurement", params, files.get("video"), calibration_id=calibration_id)
+
+    def _submit(self, kind: str, params: dict, upload, calibration_id: str | None = None) -> str:
+        job_id = new_job_id()
+        folder = self.store.job_dir(job_id)
+        try:
+            _, shown = forms.save_video(upload, folder)
+            self.store.add(job_id, kind, params, upload_name=shown, calibration_id=calibration_id)
+        except BaseException:
+            shutil.rmtree(folder, ignore_errors=True)
+            raise
+        self.runner.wake()
+        return job_id
+
+    # ----------------------------------------------------------------- reading jobs
+    def file(self, job_id: str, name: str) -> str | None:
+        """Path of a finished job's output file, or None."""
+        path = self.store.job_file(job_id, name)
+        return path if os.path.isfile(path) else None
+
+    def key_frames(self, job_id: str) -> list[int]:
+        return listed_key_frames(self.store.job_file(job_id, FRAMES_DIR))
+
+    def view(self, job: dict, full: bool = True) -> dict:
+        """A job as the API shows it (``full``: with the calibration or result)."""
+        kind = job["kind"]
+        base = f"/api/{kind}s/{job['id']}"
+        out = {
+            "id": job["id"],
+            "kind": kind,
+            "status": job["status"],
+            "progress": job["progress"],
+            "error": job["error"],
+            "params": job["params"],
+            "upload_name": job["upload_name"],
+            "created": job["created"],
+            "started": job["started"],
+            "finished": job["finished"],
+        }
+        links = {"self": base, "cancel": f"{base}/cancel", "page": f"/{kind}s/{job['id']}"}
+        if kind == "calibration":
+            if full:
+                out["calibration"] = job["result"]
+            if job["status"] == "done":
+                links["calibration.json"] = f"{base}/calibration.json"
+                links["plot"] = f"{base}/plot"
+        else:
+            out["calibration_id"] = job["calibration_id"]
+            if full:
+                out["result"] = job["result"]
+            if job["status"] == "done":
+                for name in (RESULT_FILE, CSV_FILE, ANNOTATED_FILE):
+                    if self.file(job["id"], name):
+                        links[name] = f"{base}/{name}"
+                links["frames"] = f"{base}/frames"
+        if not full:
+            out["summary"] = job["summary"]
+        out["links"] = links
+        return out
+
+
+DOWNLOADS = {
+    "calibration": {CALIBRATION_FILE: ("application/json", "CAL-{id}.json")},
+    "measurement": {
+        RESULT_FILE: ("application/json", "RESULT-{id}.json"),
+        CSV_FILE: ("text/csv", "per-frame-{id}.csv"),
+        ANNOTATED_FILE: ("video/mp4", "annotated-{id}.mp4"),
+    },
+}

@@ -1,0 +1,151 @@
+/* stature web app: upload forms with progress, job polling, charts. No external resources. */
+"use strict";
+
+function enhanceForm(form) {
+  const errorBox = form.querySelector("[data-error]");
+  const bar = form.querySelector("[data-upload]");
+  const button = form.querySelector("button[type=submit]");
+  const maxBytes = Number(form.dataset.maxBytes || 0);
+  function fail(message) {
+    errorBox.textContent = message;
+    errorBox.hidden = false;
+    bar.hidden = true;
+    button.disabled = false;
+    errorBox.focus && errorBox.focus();
+  }
+  form.addEventListener("submit", (event) => {
+    event.preventDefault();
+    const file = form.querySelector("input[type=file]");
+    if (maxBytes && file && file.files[0] && file.files[0].size > maxBytes) {
+      fail(`the file is ${(file.files[0].size / 1048576).toFixed(1)} MB; this server takes at most ${(maxBytes / 1048576).toFixed(1)} MB`);
+      return;
+    }
+    errorBox.hidden = true;
+    button.disabled = true;
+    bar.hidden = false;
+    bar.value = 0;
+    const xhr = new XMLHttpRequest();
+    xhr.open("POST", form.action);
+    xhr.setRequestHeader("Accept", "application/json");
+    xhr.upload.addEventListener("progress", (e) => { if (e.lengthComputable) bar.value = e.loaded / e.total; });
+    xhr.addEventListener("load", () => {
+      let body = {};
+      try { body = JSON.parse(xhr.responseText); } catch (e) { /* not JSON */ }
+      if (xhr.status >= 200 && xhr.status < 300 && body.page) {
+        window.location.assign(body.page);
+      } else {
+        fail(body.error || `the server answered ${xhr.status}`);
+      }
+    });
+    xhr.addEventListener("error", () => fail("the upload failed: the server could not be reached"));
+    xhr.send(new FormData(form));
+  });
+}
+
+function pollJob(section) {
+  const bar = document.getElementById("job-progress");
+  const percent = document.getElementById("job-percent");
+  const badge = document.getElementById("job-status");
+  const started = section.dataset.status;
+  async function tick() {
+    try {
+      const response = await fetch(section.dataset.poll, { headers: { Accept: "application/json" } });
+      const job = await response.json();
+      if (bar) bar.value = job.progress;
+      if (percent) percent.textContent = `${Math.round(job.progress * 100)} %`;
+      if (badge) { badge.textContent = job.status; badge.className = `badge badge-${job.status}`; }
+      if (job.status !== started && !["queued", "running"].includes(job.status)) {
+        window.location.reload();
+        return;
+      }
+      if (job.status !== started) section.dataset.status = job.status;
+    } catch (e) { /* the server may be restarting: keep trying */ }
+    setTimeout(tick, 1000);
+  }
+  setTimeout(tick, 700);
+}
+
+const COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
+
+function readJSON(id) {
+  const node = document.getElementById(id);
+  return node ? JSON.parse(node.textContent) : null;
+}
+
+function calibrationCharts() {
+  const data = readJSON("cf-data");
+  if (!data || !window.Chart) return;
+  const datasets = [{
+    type: "scatter", label: "marker sightings", data: data.observations,
+    backgroundColor: "#333", pointRadius: 3,
+  }];
+  Object.entries(data.curves).forEach(([name, points], i) => {
+    datasets.push({
+      type: "line", label: name + (name === data.chosen_rule ? " (chosen)" : ""), data: points,
+      borderColor: COLORS[i % COLORS.length], borderWidth: name === data.chosen_rule ? 3 : 1.5,
+      pointRadius: 0, fill: false, borderDash: name === data.chosen_rule ? [] : [5, 4],
+    });
+  });
+  new Chart(document.getElementById("cf-chart"), {
+    data: { datasets },
+    options: {
+      animation: false, maintainAspectRatio: false,
+      scales: {
+        x: { type: "linear", title: { display: true, text: "ground distance from the frame's bottom (px)" } },
+        y: { title: { display: true, text: "Cf (mm per pixel)" } },
+      },
+    },
+  });
+  const residualCanvas = document.getElementById("residual-chart");
+  if (residualCanvas && data.residuals.length) {
+    new Chart(residualCanvas, {
+      type: "scatter",
+      data: { datasets: [{ label: `observed − ${data.chosen_rule}`, data: data.residuals, backgroundColor: "#d62728" }] },
+      options: {
+        animation: false, maintainAspectRatio: false,
+        scales: {
+          x: { type: "linear", title: { display: true, text: "ground distance (px)" } },
+          y: { title: { display: true, text: "residual (mm per pixel)" } },
+        },
+      },
+    });
+  }
+}
+
+function heightChart() {
+  const data = readJSON("height-data");
+  if (!data || !window.Chart) return;
+  const datasets = [];
+  data.people.forEach((person, i) => {
+    const color = COLORS[i % COLORS.length];
+    datasets.push({
+      type: "scatter", label: `person ${person.id}`, data: person.points,
+      backgroundColor: color, pointRadius: 2,
+    });
+    if (person.average.length) {
+      datasets.push({
+        type: "line", label: `person ${person.id} average ${person.height_m.toFixed(3)} m`, data: person.average,
+        borderColor: color, borderDash: [6, 4], borderWidth: 2, pointRadius: 0, fill: false,
+      });
+    }
+  });
+  new Chart(document.getElementById("height-chart"), {
+    data: { datasets },
+    options: {
+      animation: false, maintainAspectRatio: false,
+      scales: {
+        x: { type: "linear", title: { display: true, text: "frame" } },
+        y: { title: { display: true, text: "height (m)" } },
+      },
+    },
+  });
+}
+
+document.addEventListener("DOMContentLoaded", () => {
+  document.querySelectorAll("form[data-enhance]").forEach(enhanceForm);
+  const job = document.getElementById("job");
+  if (job && ["queued", "running"].includes(job.dataset.status)) pollJob(job);
+  calibrationCharts();
+  heightChart();
+  document.body.dataset.ready = "true";
+});
