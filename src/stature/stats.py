@@ -1,0 +1,223 @@
+"""A person's standing height and its 95 % interval from their per-frame heights. Pure functions.
+
+Walking makes the apparent height oscillate once per step: the head is highest at mid-stance
+(the stance leg straight, which is the standing height) and a few centimetres lower at double
+support. A plain mean would report the middle of that dip, so:
+
+- **walking** (a periodic component at step rate, 0.3-0.9 s, clearly above the noise): each step's
+  peak is located on the lightly smoothed series and its value taken from a local quadratic fit
+  to the raw heights around it (no max-of-noise bias); the height is the (outlier-trimmed,
+  weighted) mean of the step peaks and its spread error is their standard error.
+- **standing** (no step rhythm): the trimmed mean, its standard error corrected for the
+  correlation of neighbouring frames.
+
+The 95 % interval adds in quadrature (1) that statistical error (Student-t widened for few
+samples), (2) a systematic pixel error of the head-top/sole localisation that does not average
+out over frames (``systematic_px``, default :data:`SYSTEMATIC_PX`, times the metres per pixel at
+the person), (3) the calibration's error propagated to this person (given by the caller, e.g.
+from the camera's parameter covariance), and (4) for walkers, a gait-model term: real people's
+mid-stance head height is not exactly their standing height (``gait_model_frac`` of the dip).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.stats import t as student_t
+
+SYSTEMATIC_PX = 0.5  # 1-sigma of head-to-sole length error that is the same in every frame
+GAIT_MODEL_FRAC = 0.1  # 1-sigma of (standing height - step peak) as a fraction of the dip
+MIN_STEP_S, MAX_STEP_S = 0.3, 0.9
+
+
+@dataclass(frozen=True)
+class HeightSummary:
+    height_m: float
+    interval_m: tuple[float, float]
+    sigma_m: float  # 1-sigma total (the interval is +-1.96 sigma, t-widened for the spread part)
+    mode: str  # "walking" | "standing" | "few"
+    n_frames: int
+    step_frames: float | None = None  # step period when walking
+    gait_dip_m: float | None = None  # peak-to-trough of the step oscillation
+    n_steps: int = 0
+    components_m: dict = field(default_factory=dict)  # 1-sigma of each error source
+
+    def to_dict(self) -> dict:
+        return {"height_m": self.height_m, "interval_m": list(self.interval_m), "sigma_m": self.sigma_m,
+                "mode": self.mode, "n_frames": self.n_frames, "step_frames": self.step_frames,
+                "gait_dip_m": self.gait_dip_m, "n_steps": self.n_steps, "components_m": self.components_m}
+
+
+def summarise_height(frames, heights, fps: float, m_per_px: float, noise_m: float | None = None,
+                     calibration_sigma_m: float = 0.0, systematic_px: float = SYSTEMATIC_PX,
+                     gait_model_frac: float = GAIT_MODEL_FRAC) -> HeightSummary:
+    """Standing height and 95 % interval from per-frame ``heights`` (m) at ``frames`` (indices).
+
+    ``m_per_px``: metres per pixel of head-to-sole length at the person (typical over the frames).
+    ``noise_m``: per-frame random error, if known; else estimated from the data."""
+    frames = np.asarray(frames, dtype=int)
+    heights = np.asarray(heights, dtype=float)
+    ok = np.isfinite(heights)
+    frames, heights = frames[ok], heights[ok]
+    order = np.argsort(frames, kind="stable")
+    frames, heights = frames[order], heights[order]
+    n = len(heights)
+    if n == 0:
+        raise ValueError("no heights to summarise")
+    y = _on_grid(frames, heights)
+    noise = noise_m if noise_m is not None else _frame_noise(y)
+    step = _step_period(y, fps, noise) if n >= 12 else None
+    dip = None
+    est = _gait_fit(y, step) if step else None
+    if est is not None:
+        value, se, dof, n_steps, dip = est
+        mode = "walking"
+    elif n >= 5:
+        value, se, dof = _trimmed_mean(y)
+        mode, n_steps, step = "standing", 0, None
+    else:
+        value, dof = float(np.median(heights)), max(1, n - 1)
+        se = max(np.std(heights, ddof=1) if n > 1 else 0.0, noise) / np.sqrt(n)
+        mode, n_steps, step = "few", 0, None
+    components = {
+        "spread": float(se * student_t.ppf(0.975, dof) / 1.959964),
+        "pixel": float(systematic_px * m_per_px),
+        "calibration": float(calibration_sigma_m),
+        "gait_model": float(gait_model_frac * dip) if dip else 0.0,
+    }
+    sigma = float(np.sqrt(sum(v * v for v in components.values())))
+    half = 1.959964 * sigma
+    return HeightSummary(float(value), (float(value - half), float(value + half)), sigma, mode, n,
+                         float(step) if step else None, float(dip) if dip else None, n_steps, components)
+
+
+# ---------------------------------------------------------------------- internals
+def _on_grid(frames: np.ndarray, heights: np.ndarray) -> np.ndarray:
+    """Heights on a regular frame grid from the first to the last frame, NaN where missing
+    (several values on one frame are averaged)."""
+    y = np.full(frames[-1] - frames[0] + 1, np.nan)
+    idx = frames - frames[0]
+    sums = np.bincount(idx, heights, minlength=len(y))
+    counts = np.bincount(idx, minlength=len(y))
+    np.divide(sums, counts, out=y, where=counts > 0)
+    return y
+
+
+def _frame_noise(y: np.ndarray) -> float:
+    """Per-frame random error from second differences of consecutive frames (robust, MAD):
+    the step rhythm is slow, so it hardly enters."""
+    d2 = y[2:] - 2 * y[1:-1] + y[:-2]
+    d2 = d2[np.isfinite(d2)]
+    if len(d2) < 3:
+        d1 = np.diff(y)
+        d1 = d1[np.isfinite(d1)]
+        return float(1.4826 * np.median(np.abs(d1)) / np.sqrt(2)) if len(d1) else 0.0
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6))
+
+
+def _nan_smooth(y: np.ndarray, half: int) -> np.ndarray:
+    """Moving average over 2*half+1 frames ignoring NaN (NaN where the window is empty)."""
+    v = np.concatenate([[0.0], np.cumsum(np.where(np.isfinite(y), y, 0.0))])
+    c = np.concatenate([[0.0], np.cumsum(np.isfinite(y))])
+    i = np.arange(len(y))
+    lo, hi = np.clip(i - half, 0, len(y)), np.clip(i + half + 1, 0, len(y))
+    num, den = v[hi] - v[lo], c[hi] - c[lo]
+    return np.where(den > 0, num / np.maximum(den, 1e-12), np.nan)
+
+
+def _step_period(y: np.ndarray, fps: float, noise: float) -> float | None:
+    """The step period (frames) if the series has a clear rhythm at step rate, else None."""
+    lo = max(3, int(np.floor(MIN_STEP_S * fps)))
+    hi = min(len(y) // 2, int(np.ceil(MAX_STEP_S * fps)))
+    if hi <= lo:
+        return None
+    z = y - _nan_smooth(y, hi)  # remove slow drifts (perspective, calibration trend)
+    good = np.isfinite(z)
+    z = np.where(good, z - np.nanmean(z), 0.0)
+    var = np.sum(z * z) / max(1, good.sum())
+    if not var > 0:
+        return None
+    lags = np.arange(lo, hi + 1)
+    r = np.full(len(lags), -1.0)
+    for k, lag in enumerate(lags):
+        both = good[lag:] & good[:-lag]
+        if both.sum() >= max(8, lag):
+            r[k] = float(np.sum(z[lag:] * z[:-lag] * both) / both.sum() / var)
+    best_r = float(r.max())
+    # the first strong local maximum: multiples of the step period correlate as well
+    is_peak = (r >= np.r_[-np.inf, r[:-1]]) & (r >= np.r_[r[1:], -np.inf]) & (r >= 0.8 * best_r)
+    k = int(np.flatnonzero(is_peak)[0]) if is_peak.any() else int(np.argmax(r))
+    best = float(lags[k])
+    if 0 < k < len(r) - 1:  # sub-frame period from a parabola through the three correlations
+        den = r[k - 1] - 2 * r[k] + r[k + 1]
+        if den < 0:
+            best += 0.5 * (r[k - 1] - r[k + 1]) / den
+    amplitude = np.sqrt(2 * var) * 2  # peak-to-trough of a sinusoid of this variance
+    if best_r < 0.3 or amplitude < 3 * noise:
+        return None
+    return best
+
+
+def _gait_fit(y: np.ndarray, period: float, harmonics: int = 3):
+    """Harmonic regression of the series: a slow quadratic trend plus a step-periodic curve of
+    ``harmonics`` harmonics (period refined by least squares). The standing height is the
+    periodic curve's maximum above the trend's mean; its error is propagated from the fit's
+    covariance, widened for correlated residuals (an irregular gait). Returns
+    (value, se, dof, n_steps, dip) or None."""
+    t = np.flatnonzero(np.isfinite(y)).astype(float)
+    v = y[np.isfinite(y)]
+    n_par = 3 + 2 * harmonics
+    if len(v) < n_par + 5:
+        return None
+    span = max(1.0, (t[-1] - t[0]) / 2)
+    x = (t - (t[-1] + t[0]) / 2) / span
+    trend = np.c_[np.ones_like(x), x, x * x]
+
+    def design(per):
+        w = 2 * np.pi / per
+        cols = [trend]
+        for k in range(1, harmonics + 1):
+            cols.append(np.c_[np.cos(k * w * t), np.sin(k * w * t)])
+        return np.hstack(cols)
+
+    best = None
+    for per in period * np.linspace(0.85, 1.15, 61):
+        D = design(per)
+        beta, *_ = np.linalg.lstsq(D, v, rcond=None)
+        rss = float(np.sum((v - D @ beta) ** 2))
+        if best is None or rss < best[0]:
+            best = (rss, per, D, beta)
+    rss, per, D, beta = best
+    dof = len(v) - n_par
+    s2 = rss / dof
+    cov = s2 * np.linalg.pinv(D.T @ D)
+    phase = np.linspace(0, 2 * np.pi, 720, endpoint=False)
+    basis = np.hstack([np.c_[np.cos(k * phase), np.sin(k * phase)] for k in range(1, harmonics + 1)])
+    curve = basis @ beta[3:]
+    top = int(np.argmax(curve))
+    g = np.r_[1.0, x.mean(), (x * x).mean(), basis[top]]
+    value = float(g @ beta)
+    resid = v - D @ beta
+    consecutive = np.diff(t) == 1
+    rho = float(np.sum(resid[1:][consecutive] * resid[:-1][consecutive]) / max(1e-18, np.sum(resid * resid)))
+    rho = min(max(rho, 0.0), 0.9)
+    se = float(np.sqrt(max(g @ cov @ g, 0.0) * (1 + rho) / (1 - rho)))
+    n_steps = int((t[-1] - t[0]) // per)
+    return value, se, dof, n_steps, float(curve.max() - curve.min())
+
+
+def _trimmed_mean(y: np.ndarray):
+    v = y[np.isfinite(y)]
+    med = np.median(v)
+    mad = 1.4826 * np.median(np.abs(v - med))
+    keep = np.abs(v - med) <= max(3 * mad, 1e-4)
+    v = v[keep] if keep.sum() >= 3 else v
+    mean = float(v.mean())
+    sd = float(np.std(v, ddof=1)) if len(v) > 1 else 0.0
+    z = y - mean
+    both = np.isfinite(z[1:]) & np.isfinite(z[:-1])
+    rho = float(np.sum((z[1:] * z[:-1])[both]) / max(1e-18, np.nansum(z * z))) if both.any() else 0.0
+    rho = min(max(rho, 0.0), 0.95)
+    n_eff = max(1.0, len(v) * (1 - rho) / (1 + rho))
+    return mean, sd / np.sqrt(n_eff), max(1, int(n_eff) - 1)

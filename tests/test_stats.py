@@ -1,0 +1,78 @@
+"""Standing height and honest intervals from simulated per-frame heights (gait dips, noise, gaps)."""
+
+import numpy as np
+import pytest
+
+from stature.stats import summarise_height
+
+TRUE = 1.75
+
+
+def _walker(rng, n=150, dip=0.04, noise=0.005, period=13.0, gaps=0.1, shape="cosine"):
+    f = np.arange(n)
+    frac = (f / period + rng.uniform()) % 1.0
+    if shape == "cosine":
+        d = dip * (1 - np.cos(2 * np.pi * frac)) / 2
+    else:  # inverted pendulum: smooth peaks at mid-stance, cusps at double support
+        leg = 0.9
+        th = np.arccos(1 - dip / leg) * (2 * frac - 1)
+        d = leg * (1 - np.cos(th))
+    h = TRUE - d + rng.normal(0, noise, n)
+    keep = rng.uniform(size=n) > gaps
+    return f[keep], h[keep]
+
+
+@pytest.mark.parametrize("shape", ["cosine", "pendulum"])
+def test_walker_reports_the_step_peak_not_the_mean(shape):
+    rng = np.random.default_rng(0)
+    f, h = _walker(rng, shape=shape)
+    s = summarise_height(f, h, fps=25.0, m_per_px=0.008)
+    assert s.mode == "walking"
+    assert abs(s.height_m - TRUE) < 0.003
+    assert abs(np.mean(h) - TRUE) > 0.01  # what a plain mean would have said
+    assert s.step_frames == pytest.approx(13.0, abs=1.0)
+    assert 0.03 < s.gait_dip_m < 0.05
+    assert s.interval_m[0] < TRUE < s.interval_m[1]
+
+
+def test_standing_person_is_the_mean_robust_to_outliers():
+    rng = np.random.default_rng(1)
+    h = TRUE + rng.normal(0, 0.004, 80)
+    h[[5, 40]] = [1.60, 1.95]
+    s = summarise_height(np.arange(80), h, fps=25.0, m_per_px=0.008)
+    assert s.mode == "standing"
+    assert abs(s.height_m - TRUE) < 0.002
+    assert s.gait_dip_m is None
+
+
+@pytest.mark.parametrize("noise,n", [(0.003, 60), (0.008, 150)])
+def test_interval_of_the_spread_covers_about_95_percent(noise, n):
+    rng = np.random.default_rng(2)
+    hits = []
+    for _ in range(150):
+        f, h = _walker(rng, n=n, dip=rng.uniform(0.03, 0.05), noise=noise, period=rng.uniform(11, 15))
+        s = summarise_height(f, h, fps=25.0, m_per_px=0.0, gait_model_frac=0.0)
+        hits.append(s.interval_m[0] <= TRUE <= s.interval_m[1])
+    assert 0.88 <= np.mean(hits) <= 0.995
+
+
+def test_components_add_in_quadrature():
+    rng = np.random.default_rng(3)
+    f, h = _walker(rng, noise=0.0005, dip=0.0, gaps=0.0)
+    s = summarise_height(f, h, fps=25.0, m_per_px=0.01, calibration_sigma_m=0.006, systematic_px=0.4)
+    c = s.components_m
+    assert c["pixel"] == pytest.approx(0.004) and c["calibration"] == pytest.approx(0.006)
+    assert s.sigma_m == pytest.approx(np.sqrt(sum(v * v for v in c.values())))
+    lo, hi = s.interval_m
+    assert hi - s.height_m == pytest.approx(s.height_m - lo)
+    assert hi - lo == pytest.approx(2 * 1.959964 * s.sigma_m)
+
+
+def test_few_frames_and_no_frames():
+    s = summarise_height([3, 4, 9], [1.74, 1.76, 1.75], fps=25.0, m_per_px=0.008)
+    assert s.mode == "few" and s.height_m == pytest.approx(1.75) and s.n_frames == 3
+    assert s.interval_m[1] - s.interval_m[0] > 0.02  # three frames: wide
+    with pytest.raises(ValueError):
+        summarise_height([], [], fps=25.0, m_per_px=0.008)
+    with pytest.raises(ValueError):
+        summarise_height([1, 2], [np.nan, np.nan], fps=25.0, m_per_px=0.008)
