@@ -1,0 +1,198 @@
+"""ArUco markers in a frame: detection, and corners located without the detector's inward bias.
+
+OpenCV's corners of small markers (13-30 px) sit ~0.3 px inside the true ones even with
+CORNER_REFINE_SUBPIX, so markers look 2-3 % small. :func:`refine_corners` instead fits, to the raw
+pixels of a band across each side of the black square, a blurred straight step edge
+``I = dark + contrast * Phi((s - offset(a)) / sigma)`` (``s`` across the side, ``a`` along it, the
+offset linear in ``a``), and intersects the four fitted lines. A symmetric blur (lens, pixel area,
+codec) moves the half-level of such a step nowhere, so the lines carry no inward bias.
+
+Corners are given in image order TL, TR, BR, BL (clockwise on screen), see :func:`order_corners`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.special import ndtr
+
+BAND_IN, BAND_OUT = 0.6, 0.8  # the band fitted across a side, in cells (inside, outside)
+
+COMMON_DICTIONARIES = (
+    "DICT_4X4_50", "DICT_5X5_50", "DICT_6X6_50", "DICT_7X7_50", "DICT_4X4_1000", "DICT_5X5_1000",
+    "DICT_6X6_1000", "DICT_7X7_1000", "DICT_ARUCO_ORIGINAL", "DICT_APRILTAG_36h11", "DICT_APRILTAG_16h5",
+)
+
+
+def dictionary_names() -> list[str]:
+    return sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_"))
+
+
+def get_dictionary(name: str):
+    """The predefined ArUco dictionary ``name`` (ValueError naming the valid ones when unknown)."""
+    if not name.startswith("DICT_") or not hasattr(cv2.aruco, name):
+        raise ValueError(f"unknown ArUco dictionary {name!r} (e.g. {', '.join(COMMON_DICTIONARIES[:4])})")
+    return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name))
+
+
+def cells_across(name: str) -> int:
+    """Cells across the marker, its one-cell black border included (4x4 -> 6)."""
+    return int(get_dictionary(name).markerSize) + 2
+
+
+def make_detector(name: str) -> cv2.aruco.ArucoDetector:
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    params.cornerRefinementWinSize = 3
+    params.minMarkerPerimeterRate = 0.01  # small markers far away
+    return cv2.aruco.ArucoDetector(get_dictionary(name), params)
+
+
+def detect(gray: np.ndarray, detector: cv2.aruco.ArucoDetector, marker_id: int | None = None):
+    """``[(id, corners (4, 2) float64 in image order TL, TR, BR, BL)]`` of the markers in ``gray``."""
+    corners, ids, _ = detector.detectMarkers(gray)
+    if ids is None:
+        return []
+    out = []
+    for c, i in zip(corners, ids.ravel()):
+        if marker_id is None or int(i) == marker_id:
+            out.append((int(i), order_corners(np.asarray(c, float).reshape(4, 2))))
+    return out
+
+
+def order_corners(corners: np.ndarray) -> np.ndarray:
+    """Cyclically reorder a clockwise quadrilateral so that it starts at the left end of its top
+    side: TL, TR, BR, BL as seen on screen, whatever way up the marker is printed."""
+    c = np.asarray(corners, float).reshape(4, 2)
+    side_mid_y = (c[:, 1] + np.roll(c, -1, axis=0)[:, 1]) / 2
+    return np.roll(c, -int(np.argmin(side_mid_y)), axis=0)
+
+
+def wholly_inside(corners: np.ndarray, image_size, border: float = 2.0) -> bool:
+    w, h = image_size
+    c = np.asarray(corners)
+    return bool(np.all(c[:, 0] >= border) and np.all(c[:, 0] <= w - 1 - border)
+                and np.all(c[:, 1] >= border) and np.all(c[:, 1] <= h - 1 - border))
+
+
+def height_px(corners: np.ndarray) -> float:
+    """Marker height in pixels: the mean length of its two vertical sides (TL-BL, TR-BR)."""
+    c = np.asarray(corners)
+    return float((np.linalg.norm(c[0] - c[3]) + np.linalg.norm(c[1] - c[2])) / 2)
+
+
+def lower_edge_y(corners: np.ndarray) -> float:
+    """Image y of the middle of the marker's lower side (BR, BL)."""
+    c = np.asarray(corners)
+    return float((c[2, 1] + c[3, 1]) / 2)
+
+
+# ---------------------------------------------------------------------------------- edge refinement
+@dataclass(frozen=True)
+class EdgeFit:
+    normal: np.ndarray  # unit normal of the fitted line (pointing out of the marker)
+    offset: float  # the line is {p : normal . p = offset}
+    sigma: float  # edge blur, px
+    contrast: float  # bright - dark, grey levels
+    rms: float  # residual of the intensity fit, grey levels
+    n: int  # pixels used
+
+
+def _fit_side(gray: np.ndarray, p0: np.ndarray, p1: np.ndarray, centre: np.ndarray, cell: float) -> EdgeFit | None:
+    """Fit a blurred straight step to the pixels across side p0 -> p1 of the dark square."""
+    length = float(np.linalg.norm(p1 - p0))
+    if length < 4:
+        return None
+    t = (p1 - p0) / length
+    n = np.array([t[1], -t[0]])
+    if n @ ((p0 + p1) / 2 - centre) < 0:
+        n = -n
+    w_in, w_out = BAND_IN * cell, BAND_OUT * cell
+    end_gap = 0.5 * cell + 1.0
+    pts = np.stack([p0, p1, p0 + n * w_out, p1 + n * w_out, p0 - n * w_in, p1 - n * w_in])
+    h, w = gray.shape
+    x0, y0 = np.floor(pts.min(axis=0)).astype(int)
+    x1, y1 = np.ceil(pts.max(axis=0)).astype(int)
+    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w - 1), min(y1, h - 1)
+    if x1 <= x0 or y1 <= y0:
+        return None
+    yy, xx = np.mgrid[y0:y1 + 1, x0:x1 + 1]
+    P = np.c_[xx.ravel(), yy.ravel()].astype(float)
+    a = (P - p0) @ t
+    s = (P - p0) @ n
+    use = (a >= end_gap) & (a <= length - end_gap) & (s >= -w_in) & (s <= w_out)
+    if use.sum() < 12:
+        return None
+    a, s = a[use] / length - 0.5, s[use]
+    val = gray[yy.ravel()[use], xx.ravel()[use]].astype(float)
+    dark, bright = np.percentile(val, 10), np.percentile(val, 90)
+    if bright - dark < 8:
+        return None
+
+    # a pixel integrates the blurred step over its square: across the edge that square spreads over
+    # a box of width `wide` (exact) convolved with one of width `narrow` (taken as Gaussian)
+    wide, narrow = max(abs(n[0]), abs(n[1])), min(abs(n[0]), abs(n[1]))
+
+    def model(q):
+        d0, d1, log_sig, lo, c = q
+        sp = np.sqrt(np.exp(2 * log_sig) + narrow * narrow / 12.0 + 1e-4)
+        x = s - d0 - d1 * a
+        return lo + c * (sp / wide) * (_int_ndtr((x + wide / 2) / sp) - _int_ndtr((x - wide / 2) / sp))
+
+    sol = least_squares(lambda q: model(q) - val, [0.0, 0.0, np.log(0.5), dark, bright - dark], method="lm")
+    d0, d1, log_sig, lo, c = sol.x
+    sig = float(np.exp(log_sig))
+    if not (sol.success and c > 8 and sig < max(2.5, 0.6 * cell) and abs(d0) < 0.6 * cell and abs(d1) < 0.6 * cell):
+        return None
+    # the line v = d0 + d1 (u / L - 0.5) in the side's (u along, v across) coordinates, as N . p = k
+    N = n - (d1 / length) * t
+    k = N @ p0 + d0 - d1 / 2
+    norm = float(np.linalg.norm(N))
+    rms = float(np.sqrt(np.mean(sol.fun ** 2)))
+    return EdgeFit(N / norm, float(k / norm), sig, float(c), rms, int(len(val)))
+
+
+def _int_ndtr(u: np.ndarray) -> np.ndarray:
+    """Antiderivative of the normal CDF: u Phi(u) + phi(u)."""
+    return u * ndtr(u) + np.exp(-0.5 * u * u) / np.sqrt(2 * np.pi)
+
+
+def _intersect(e1: EdgeFit, e2: EdgeFit) -> np.ndarray:
+    A = np.stack([e1.normal, e2.normal])
+    return np.linalg.solve(A, np.array([e1.offset, e2.offset]))
+
+
+def refine_corners(gray: np.ndarray, corners: np.ndarray, cells: int = 6, iterations: int = 1):
+    """Corners (TL, TR, BR, BL) from straight lines fitted to the four sides' edge pixels.
+
+    Returns ``(corners, edges)``: ``edges`` lists the four :class:`EdgeFit` (top, right, bottom,
+    left), or is None when a side could not be fitted (then the input corners come back)."""
+    g = gray if gray.ndim == 2 else cv2.cvtColor(gray, cv2.COLOR_BGR2GRAY)
+    current = np.asarray(corners, float).reshape(4, 2)
+    edges = None
+    for _ in range(iterations):
+        centre = current.mean(axis=0)
+        cell = np.mean(np.linalg.norm(np.roll(current, -1, axis=0) - current, axis=1)) / cells
+        fits = [_fit_side(g, current[k], current[(k + 1) % 4], centre, cell) for k in range(4)]
+        if any(f is None for f in fits):
+            return np.asarray(corners, float).reshape(4, 2), None
+        new = np.array([_intersect(fits[(k - 1) % 4], fits[k]) for k in range(4)])
+        if not np.all(np.isfinite(new)) or np.abs(new - current).max() > max(2.0, 0.5 * cell):
+            return np.asarray(corners, float).reshape(4, 2), None
+        current, edges = new, fits
+    return current, edges
+
+
+# ---------------------------------------------------------------------------------- dictionaries
+def scan_dictionaries(gray_frames, names=COMMON_DICTIONARIES) -> dict[str, list[int]]:
+    """Which dictionaries show markers in the given frames: ``{name: sorted ids}`` (only hits)."""
+    found: dict[str, set] = {}
+    for name in names:
+        det = make_detector(name)
+        for g in gray_frames:
+            for marker_id, _ in detect(g, det):
+                found.setdefault(name, set()).add(marker_id)
+    return {k: sorted(v) for k, v in found.items()}
