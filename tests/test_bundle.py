@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from stature.bundle import (board_corners_world, camera_with_parameters, height_sigma, marker_corners_local,
-                            project_points, solve_camera)
+from stature.bundle import board_corners_world, marker_corners_local, project_points, solve_camera
 from stature.camera import Camera
 
 SIZE = (1280, 720)
@@ -60,19 +59,17 @@ def test_recovers_camera_and_person_heights(pitch, roll, dist, on_floor):
     truth = Camera.from_pose(SIZE, 900, 2.5, pitch, roll, dist=(*dist, 0, 0, 0))
     corners = sweep_corners(truth, on_floor=on_floor, seed=pitch)
     solved, rep = solve_camera(corners, SIZE, 0.2, 0.05, on_floor=on_floor)
-    p, s = rep["parameters"], rep["sigma"]
+    p, s = rep["solved"], rep["sigmas"]
     assert rep["residual_rms_px"] == pytest.approx(0.2 * np.sqrt(1 - 20 / 320), rel=0.25)
     assert abs(p["pitch_deg"] - pitch) < max(0.3, 4 * s["pitch_deg"])
     assert abs(p["roll_deg"] - roll) < max(0.3, 4 * s["roll_deg"])
-    assert abs(p["height_m"] - 2.5) < max(0.03, 4 * s["height_m"])
+    assert abs(p["camera_height_m"] - 2.5) < max(0.03, 4 * s["camera_height_m"])
     assert abs(p["focal_px"] - 900) < 4 * s["focal_px"]
     assert abs(p["k1"] - dist[0]) < 4 * s["k1"] + 0.01
-    err, head, sole = person_errors(truth, solved)
+    err, _, _ = person_errors(truth, solved)
     assert np.sqrt(np.mean(err ** 2)) < 0.005 and np.abs(err).max() < 0.012
-    # propagated calibration uncertainty is of the size of the actual errors
-    sig = height_sigma(solved, rep, head, sole)
-    assert np.all(sig > 0) and np.median(sig) < 0.01
-    assert rep["covariance"]["names"] == rep["free_parameters"]
+    assert np.shape(rep["covariance"]) == (len(rep["parameters"]),) * 2
+    assert rep["values"] == [p[n] for n in rep["parameters"]]
     assert not rep["warnings"]
 
 
@@ -81,7 +78,7 @@ def test_level_camera_focal_weak_but_heights_fine():
     corners = sweep_corners(truth, seed=3)
     solved, rep = solve_camera(corners, SIZE, 0.2, 0.05)
     err, _, _ = person_errors(truth, solved)
-    assert rep["sigma"]["focal_px"] > 0.01 * 900  # weakly determined ...
+    assert rep["sigmas"]["focal_px"] > 0.01 * 900  # weakly determined ...
     assert np.abs(err).max() < 0.012  # ... but the heights hardly depend on it
 
 
@@ -89,9 +86,9 @@ def test_fixed_intrinsics_solve_only_the_pose():
     truth = Camera.from_pose(SIZE, 1000, 3.0, 14, -2, dist=(-0.1, 0.02, 0, 0, 0))
     corners = sweep_corners(truth, seed=7)
     solved, rep = solve_camera(corners, SIZE, 0.2, 0.05, intrinsics=(truth.K, truth.dist))
-    assert rep["free_parameters"] == ["pitch_deg", "roll_deg", "height_m"]
+    assert rep["parameters"] == ["pitch_deg", "roll_deg", "camera_height_m"]
     np.testing.assert_allclose(solved.K, truth.K)
-    assert abs(rep["parameters"]["height_m"] - 3.0) < 0.02
+    assert abs(rep["solved"]["camera_height_m"] - 3.0) < 0.02
 
 
 def test_rejects_outlier_frames():
@@ -118,16 +115,35 @@ def test_principal_point_solved_when_it_is_off_centre_and_supported():
     corners = sweep_corners(truth, n=60, noise=0.05, seed=4, near=1.5)
     solved, rep = solve_camera(corners, SIZE, 0.2, 0.05)  # "auto": the data supports it here
     assert rep["principal_point_solved"]
-    assert abs(solved.K[0, 2] - 700) < 4 * rep["sigma"]["cx"] + 1
-    assert abs(solved.K[1, 2] - 330) < 4 * rep["sigma"]["cy"] + 1
+    assert abs(solved.K[0, 2] - 700) < 4 * rep["sigmas"]["cx_px"] + 1
+    assert abs(solved.K[1, 2] - 330) < 4 * rep["sigmas"]["cy_px"] + 1
 
 
-def test_camera_with_parameters_round_trip():
-    cam = Camera.from_pose(SIZE, 900, 2.5, 12, 3, yaw_deg=20, position_xy=(1, 2), dist=(-0.1, 0.01, 0, 0, 0))
-    same = camera_with_parameters(cam, {})
-    np.testing.assert_allclose(same.R, cam.R, atol=1e-12)
-    np.testing.assert_allclose(same.tvec, cam.tvec, atol=1e-12)
-    moved = camera_with_parameters(cam, {"height_m": 3.0, "pitch_deg": 5.0, "focal_px": 950, "k1": 0.0})
-    assert moved.height_m == pytest.approx(3.0) and moved.angles_deg()["pitch_deg"] == pytest.approx(5.0)
-    assert moved.angles_deg()["yaw_deg"] == pytest.approx(20.0) and moved.focal_px == pytest.approx(950)
-    assert np.allclose(moved.center[:2], [1, 2])
+def test_covariance_predicts_the_scatter_of_repeated_calibrations():
+    """The reported sigmas match the spread of solutions over independent noise draws, and the
+    shared covariance format propagates (stature.walkers.camera_with) into height errors of the
+    size actually seen."""
+    walkers = pytest.importorskip("stature.walkers")
+    truth = Camera.from_pose(SIZE, 900, 2.5, 12, 2)
+    sols, sigmas, spreads = [], [], []
+    rng = np.random.default_rng(0)
+    feet = np.c_[rng.uniform(-2, 2, 40), rng.uniform(4, 10, 40), np.zeros(40)]
+    sole, head = truth.project(feet), truth.project(feet + [0, 0, 1.8])
+    for seed in range(6):
+        solved, rep = solve_camera(sweep_corners(truth, seed=100 + seed), SIZE, 0.2, 0.05)
+        sols.append([rep["solved"][n] for n in ("pitch_deg", "camera_height_m")])
+        sigmas.append([rep["sigmas"][n] for n in ("pitch_deg", "camera_height_m")])
+        names, cov = rep["parameters"], np.asarray(rep["covariance"])
+        base = solved.heights(head, sole)
+        usable = [n for n in names if n in walkers.PARAMETERS]
+        J = []
+        for n in usable:
+            step = 1e-4 * max(1.0, abs(rep["solved"][n]))
+            J.append((walkers.camera_with(solved, {n: rep["solved"][n] + step}).heights(head, sole) - base) / step)
+        idx = [names.index(n) for n in usable]
+        G = np.array(J).T
+        spreads.append(np.sqrt(np.einsum("ij,jk,ik->i", G, cov[np.ix_(idx, idx)], G)).mean())
+    scatter = np.std(sols, axis=0, ddof=1)
+    predicted = np.mean(sigmas, axis=0)
+    assert np.all(scatter < 2.5 * predicted) and np.all(scatter > predicted / 2.5)
+    assert 0.0005 < np.mean(spreads) < 0.01

@@ -10,7 +10,9 @@ Corners are in image order TL, TR, BR, BL (see :func:`stature.markers.order_corn
 
 Uncertainty. The covariance of the solved parameters is ``sigma^2 (J^T J)^-1`` with ``sigma`` the
 residual RMS (per coordinate, with the degrees of freedom removed); the block of the global
-parameters is stored in the report so that :func:`height_sigma` can propagate it into heights.
+parameters is stored in the report in the format shared with :mod:`stature.walkers` (names
+``focal_px, cx_px, cy_px, k1, k2, pitch_deg, roll_deg, camera_height_m``; ``stature.points``
+propagates it into height intervals with :func:`stature.walkers.camera_with`).
 """
 
 from __future__ import annotations
@@ -19,10 +21,9 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.stats import chi2
 
-from .camera import Camera, angles_from_rotation, rotation_from_angles
+from .camera import Camera, rotation_from_angles
 
-GLOBAL_NAMES = ("focal_px", "cx", "cy", "k1", "k2", "pitch_deg", "roll_deg", "height_m")
-INTRINSIC_NAMES = ("focal_px", "cx", "cy", "k1", "k2")
+GLOBAL_NAMES = ("focal_px", "cx_px", "cy_px", "k1", "k2", "pitch_deg", "roll_deg", "camera_height_m")
 
 
 # ---------------------------------------------------------------------------------- geometry
@@ -88,13 +89,13 @@ class _Model:
         if self.K_fixed is not None:
             return self.K_fixed, self.dist_fixed
         f = g["focal_px"]
-        K = np.array([[f, 0, g["cx"]], [0, f, g["cy"]], [0, 0, 1.0]])
+        K = np.array([[f, 0, g["cx_px"]], [0, f, g["cy_px"]], [0, 0, 1.0]])
         return K, np.array([g["k1"], g["k2"], 0.0, 0.0, 0.0])
 
     def project(self, g: dict, frames: np.ndarray) -> np.ndarray:
         K, dist = self.intrinsics(g)
         R = rotation_from_angles(g["pitch_deg"], g["roll_deg"], 0.0)
-        C = np.array([0.0, 0.0, g["height_m"]])
+        C = np.array([0.0, 0.0, g["camera_height_m"]])
         world = board_corners_world(self.local, frames[:, 0], frames[:, 1:3])
         return project_points(world, K, dist, R, C)
 
@@ -126,7 +127,7 @@ class _Model:
     def camera(self, g: dict) -> Camera:
         K, dist = self.intrinsics(g)
         R = rotation_from_angles(g["pitch_deg"], g["roll_deg"], 0.0)
-        C = np.array([0.0, 0.0, g["height_m"]])
+        C = np.array([0.0, 0.0, g["camera_height_m"]])
         import cv2
 
         return Camera(self.image_size, K, dist, cv2.Rodrigues(R)[0].ravel(), -R @ C)
@@ -183,7 +184,7 @@ def _initial_frames(model: _Model, g: dict, corners_und: np.ndarray, size_m: flo
     """Camera height and per-frame board poses for given intrinsics, pitch and roll."""
     K, _ = model.intrinsics(g)
     g = dict(g)
-    unit = model.camera({**g, "height_m": 1.0, "k1": 0.0, "k2": 0.0})
+    unit = model.camera({**g, "camera_height_m": 1.0, "k1": 0.0, "k2": 0.0})
     unit = Camera(unit.image_size, K, np.zeros(5), unit.rvec, unit.tvec)
     if on_floor:
         center_px = corners_und.mean(axis=1)
@@ -191,8 +192,8 @@ def _initial_frames(model: _Model, g: dict, corners_und: np.ndarray, size_m: flo
         g1 = unit.ground_points(corners_und.reshape(-1, 2)).reshape(-1, 4, 3)
         side = np.nanmean(np.linalg.norm(np.roll(g1, -1, axis=1) - g1, axis=2), axis=1)
         H = float(np.nanmedian(size_m / side))
-        g["height_m"] = H if np.isfinite(H) and H > 0 else 1.5
-        cam = Camera(unit.image_size, K, np.zeros(5), *_pose_at_height(unit, g["height_m"]))
+        g["camera_height_m"] = H if np.isfinite(H) and H > 0 else 1.5
+        cam = Camera(unit.image_size, K, np.zeros(5), *_pose_at_height(unit, g["camera_height_m"]))
         centre = cam.ground_points(center_px)
         edge = cam.ground_points(corners_und[:, 1]) - cam.ground_points(corners_und[:, 0])
         yaw = np.arctan2(edge[:, 1], edge[:, 0])
@@ -202,8 +203,8 @@ def _initial_frames(model: _Model, g: dict, corners_und: np.ndarray, size_m: flo
         bottom = corners_und[:, 2:].mean(axis=1)
         seen = unit.heights(top, bottom)  # marker height for a camera 1 m above the plane Z = margin
         H = float(np.nanmedian(margin_m + size_m / seen[seen > 0])) if np.any(seen > 0) else np.nan
-        g["height_m"] = H if np.isfinite(H) and H > margin_m else margin_m + 1.5
-        cam = Camera(unit.image_size, K, np.zeros(5), *_pose_at_height(unit, g["height_m"]))
+        g["camera_height_m"] = H if np.isfinite(H) and H > margin_m else margin_m + 1.5
+        cam = Camera(unit.image_size, K, np.zeros(5), *_pose_at_height(unit, g["camera_height_m"]))
         xy = cam.ground_points(bottom, z=margin_m)[:, :2]
         yaw = np.arctan2(-xy[:, 0], xy[:, 1])
     bad = ~np.all(np.isfinite(xy), axis=1)
@@ -225,8 +226,8 @@ def _initialise(model: _Model, corners: np.ndarray, size_m, margin_m, on_floor, 
     starts = []
     for f in focal_grid:
         g = dict(model.fixed)
-        g.update({"focal_px": f, "cx": g.get("cx", (w - 1) / 2), "cy": g.get("cy", (h - 1) / 2),
-                  "k1": 0.0, "k2": 0.0, "pitch_deg": 0.0, "roll_deg": 0.0, "height_m": 1.5})
+        g.update({"focal_px": f, "cx_px": g.get("cx_px", (w - 1) / 2), "cy_px": g.get("cy_px", (h - 1) / 2),
+                  "k1": 0.0, "k2": 0.0, "pitch_deg": 0.0, "roll_deg": 0.0, "camera_height_m": 1.5})
         K, dist = model.intrinsics(g)
         und = _undistort(corners, K, dist)
         if on_floor:
@@ -299,11 +300,11 @@ def solve_camera(corners, image_size, size_m: float, margin_m: float = 0.0, on_f
         dist = np.zeros(5)
         given = np.asarray(intrinsics[1], float).ravel()
         dist[: min(5, given.size)] = given[:5]
-        model = _Model(image_size, local, ("pitch_deg", "roll_deg", "height_m"), {}, K, dist)
+        model = _Model(image_size, local, ("pitch_deg", "roll_deg", "camera_height_m"), {}, K, dist)
         focal_grid = [float(K[0, 0])]
     else:
-        fixed = {"cx": (w - 1) / 2.0, "cy": (h - 1) / 2.0}
-        model = _Model(image_size, local, ("focal_px", "k1", "k2", "pitch_deg", "roll_deg", "height_m"), fixed)
+        fixed = {"cx_px": (w - 1) / 2.0, "cy_px": (h - 1) / 2.0}
+        model = _Model(image_size, local, ("focal_px", "k1", "k2", "pitch_deg", "roll_deg", "camera_height_m"), fixed)
         focal_grid = np.geomspace(0.3, 4.0, 25) * max(w, h)
     starts = _initialise(model, corners, size_m, margin_m, on_floor, focal_grid)
     sol = _fit(model, starts, corners)
@@ -322,10 +323,10 @@ def solve_camera(corners, image_size, size_m: float, margin_m: float = 0.0, on_f
     pp_freed = False
     if intrinsics is None and principal_point in ("auto", "free"):
         g = model.globals_of(sol.x)
-        bigger, xb = _extend(model, sol.x, ("cx", "cy"), {"cx": g["cx"], "cy": g["cy"]})
+        bigger, xb = _extend(model, sol.x, ("cx_px", "cy_px"), {})
         sol_pp = _solve(bigger, xb, corners_used)
         cov_pp, sig_pp = _covariance(sol_pp, len(bigger.free))
-        s_cx, s_cy = np.sqrt(np.diag(cov_pp))[[bigger.free.index("cx"), bigger.free.index("cy")]]
+        s_cx, s_cy = np.sqrt(np.diag(cov_pp))[[bigger.free.index("cx_px"), bigger.free.index("cy_px")]]
         sigma2 = 2 * sol_pp.cost / max(1, sol_pp.fun.size - sol_pp.x.size)
         significant = 2 * (sol.cost - sol_pp.cost) / sigma2 > chi2.ppf(0.999, 2)
         well_determined = max(s_cx, s_cy) < 0.02 * max(w, h)
@@ -337,7 +338,7 @@ def solve_camera(corners, image_size, size_m: float, margin_m: float = 0.0, on_f
     camera = model.camera(g)
     resid = sol.fun.reshape(-1, 4, 2)
     err = np.linalg.norm(resid, axis=2)
-    sig = dict(zip(model.free, np.sqrt(np.clip(np.diag(cov), 0, None))))
+    sig = dict(zip(model.free, np.sqrt(np.clip(np.diag(cov), 0, None)).tolist()))
     report = {
         "method": "bundle-adjustment",
         "marker_on_floor": bool(on_floor),
@@ -348,10 +349,12 @@ def solve_camera(corners, image_size, size_m: float, margin_m: float = 0.0, on_f
         "residual_max_px": float(err.max()),
         "residual_sigma_px": sigma,
         "frame_residual_rms_px": np.sqrt(np.mean(np.square(err), axis=1)).tolist(),
-        "free_parameters": list(model.free),
-        "parameters": {n: float(g[n]) for n in GLOBAL_NAMES if n in g},
-        "sigma": {n: float(sig.get(n, 0.0)) for n in GLOBAL_NAMES if n in g},
-        "covariance": {"names": list(model.free), "matrix": cov.tolist()},
+        # the covariance format shared with the walker calibration (stature.walkers, stature.points)
+        "parameters": list(model.free),
+        "values": [float(g[n]) for n in model.free],
+        "covariance": cov.tolist(),
+        "sigmas": {n: float(sig[n]) for n in model.free},
+        "solved": {n: float(g[n]) for n in GLOBAL_NAMES if n in g},
         "principal_point_solved": pp_freed,
         "intrinsics_fixed": intrinsics is not None,
         "boards": {"yaw_deg": np.degrees(model.frames_of(sol.x)[:, 0]).tolist(),
@@ -383,67 +386,15 @@ def sweep_warnings(corners: np.ndarray, image_size, report: dict) -> list[str]:
     x_span = np.ptp(pts[:, 0]) / w
     if x_span < 0.4:
         out.append(f"the marker covered only {x_span:.0%} of the frame's width: walk it across the frame too")
-    p, s = report["parameters"], report["sigma"]
-    if "focal_px" in report["free_parameters"] and s["focal_px"] > 0.05 * p["focal_px"]:
+    p, s = report["solved"], report["sigmas"]
+    if "focal_px" in s and s["focal_px"] > 0.05 * p["focal_px"]:
         out.append(f"focal length is weakly determined (±{s['focal_px'] / p['focal_px']:.0%}); "
                    "heights depend little on it for a near-level camera, but tilting the camera down or "
                    "supplying --intrinsics fixes it")
-    if s.get("height_m", 0) > 0.02 * p["height_m"]:
-        out.append(f"camera height is uncertain (±{s['height_m'] * 100:.1f} cm): film more marker frames at "
+    if s.get("camera_height_m", 0) > 0.02 * p["camera_height_m"]:
+        out.append(f"camera height is uncertain (±{s['camera_height_m'] * 100:.1f} cm): film more marker frames at "
                    "varied distances")
     if report["residual_rms_px"] > 1.0:
         out.append(f"marker corners fit the model poorly ({report['residual_rms_px']:.2f} px RMS): check the "
                    "marker size and margin, that the board is upright (or use --marker-on-floor), and the lens")
     return out
-
-
-# ---------------------------------------------------------------------------------- propagation
-def camera_with_parameters(camera: Camera, values: dict) -> Camera:
-    """A copy of ``camera`` with some of the global parameters (GLOBAL_NAMES) replaced."""
-    import cv2
-
-    K = camera.K.copy()
-    dist = camera.dist.copy()
-    if "focal_px" in values:
-        ratio = K[1, 1] / K[0, 0]
-        K[0, 0] = values["focal_px"] * 2 / (1 + ratio)
-        K[1, 1] = K[0, 0] * ratio
-    if "cx" in values:
-        K[0, 2] = values["cx"]
-    if "cy" in values:
-        K[1, 2] = values["cy"]
-    if "k1" in values:
-        dist[0] = values["k1"]
-    if "k2" in values:
-        dist[1] = values["k2"]
-    pitch, roll, yaw = angles_from_rotation(camera.R)
-    pitch = values.get("pitch_deg", pitch)
-    roll = values.get("roll_deg", roll)
-    C = camera.center.copy()
-    C[2] = values.get("height_m", C[2])
-    R = rotation_from_angles(pitch, roll, yaw)
-    return Camera(camera.image_size, K, dist, cv2.Rodrigues(R)[0].ravel(), -R @ C, extras=camera.extras)
-
-
-def height_sigma(camera: Camera, camera_report: dict, head_px, sole_px) -> np.ndarray:
-    """1-sigma of ``camera.heights(head_px, sole_px)`` due to the calibration's parameter covariance
-    (first-order propagation); zeros when the report carries no covariance."""
-    head_px = np.asarray(head_px, float).reshape(-1, 2)
-    sole_px = np.asarray(sole_px, float).reshape(-1, 2)
-    cov_info = (camera_report or {}).get("covariance") or {}
-    names, cov = cov_info.get("names") or [], np.asarray(cov_info.get("matrix") or [], float)
-    if not names or cov.shape != (len(names), len(names)):
-        return np.zeros(len(head_px))
-    base = camera.heights(head_px, sole_px)
-    params = camera_report.get("parameters", {})
-    grads = []
-    for i, name in enumerate(names):
-        step = max(np.sqrt(max(cov[i, i], 0.0)), 1e-9) * 0.5
-        value = params.get(name, 0.0)
-        up = camera_with_parameters(camera, {name: value + step}).heights(head_px, sole_px)
-        down = camera_with_parameters(camera, {name: value - step}).heights(head_px, sole_px)
-        grads.append((up - down) / (2 * step))
-    G = np.array(grads).T  # (n_points, n_params)
-    var = np.einsum("ij,jk,ik->i", G, cov, G)
-    out = np.sqrt(np.clip(var, 0, None))
-    return np.where(np.isfinite(base), out, np.nan)
