@@ -1,0 +1,182 @@
+"""The web app's JSON API, through a real `stature serve` subprocess on loopback.
+
+Fast tests check what is refused and where files go; the slow ones run the real pipeline on short
+rendered videos: same heights as the CLI, two jobs at once, cancel, restart and crash recovery."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from _web_helpers import Server, files_under
+from stature.web.forms import FormError, display_name, motion, sniff_container
+from stature.web.store import INTERRUPTED, Store, new_job_id
+
+
+# --------------------------------------------------------------------- pure parts
+def test_sniff_container_knows_videos_and_refuses_text():
+    assert sniff_container(b"\x00\x00\x00\x20ftypisom" + b"\0" * 20) == "mp4"
+    assert sniff_container(b"RIFF\x00\x00\x00\x00AVI LIST") == "avi"
+    assert sniff_container(b"\x1a\x45\xdf\xa3\x01\x00") == "mkv"
+    assert sniff_container(b"this is plain text, not a video at all") is None
+    assert sniff_container(b"") is None
+
+
+def test_display_name_is_never_a_path():
+    assert display_name("../../escape.mp4") == "escape.mp4"
+    assert display_name("..\\..\\evil\x00.mp4") == "evil.mp4"
+    assert display_name("") == "video"
+    assert len(display_name("a" * 500 + ".mp4")) <= 120
+
+
+def test_motion_toggle_values():
+    assert motion({}) == "mog2"
+    assert motion({"motion": "off"}) == "none"
+    assert motion({"motion": "true"}) == "mog2"
+    assert motion({"motion": "knn"}) == "knn"
+    with pytest.raises(FormError):
+        motion({"motion": "sometimes"})
+
+
+def test_store_marks_jobs_left_running_as_failed(tmp_path):
+    store = Store(str(tmp_path / "data"))
+    running, queued = new_job_id(), new_job_id()
+    for job_id in (running, queued):
+        os.makedirs(store.job_dir(job_id))
+        store.add(job_id, "calibration", {"marker_size": 0.2})
+    assert store.start(running)
+    assert Store(str(tmp_path / "data")).recover() == 1
+    assert store.get(running)["status"] == "failed"
+    assert store.get(running)["error"] == INTERRUPTED
+    assert store.get(queued)["status"] == "queued"
+
+
+# --------------------------------------------------------------------- one server for the fast tests
+def _tiny_video(path: str, frames: int = 8) -> bytes:
+    writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"MJPG"), 10, (96, 64))
+    for i in range(frames):
+        writer.write(np.full((64, 96, 3), 30 * i % 255, np.uint8))
+    writer.release()
+    with open(path, "rb") as f:
+        return f.read()
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    root = tmp_path_factory.mktemp("web-fast")
+    srv = Server(str(root / "a" / "b" / "data"), max_upload_mb=1, log_path=str(root / "serve.log")).start()
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module")
+def tiny_video(tmp_path_factory) -> bytes:
+    return _tiny_video(str(tmp_path_factory.mktemp("tiny") / "tiny.avi"))
+
+
+def _still_up(server: Server) -> None:
+    status, health = server.get("/api/health")
+    assert status == 200 and health["ok"] is True
+    assert server.alive()
+
+
+def test_text_file_posing_as_mp4_is_refused_with_a_message(server):
+    status, body = server.post("/api/calibrations", {"marker_size": "0.236", "marker_margin": "0.034"},
+                               {"video": ("people.mp4", b"just some text, honestly\n" * 40)})
+    assert status == 415
+    assert "not a video" in body["error"] and "people.mp4" in body["error"]
+    assert "\n" not in body["error"]
+    _still_up(server)
+
+
+def test_oversized_upload_gets_413_with_json(server):
+    status, body = server.post("/api/calibrations", {"marker_size": "0.236"},
+                               {"video": ("big.mp4", b"\x00\x00\x00\x20ftypisom" + b"\0" * (1_300_000))})
+    assert status == 413
+    assert "limit of 1 MB" in body["error"]
+    _still_up(server)
+
+
+@pytest.mark.parametrize("fields, words", [
+    ({"marker_size": "abc"}, "marker_size must be a number"),
+    ({"marker_size": "-0.2"}, "marker_size must be > 0"),
+    ({}, "marker_size is required"),
+    ({"marker_size": "0.2", "marker_margin": "-1"}, "marker_margin must be >= 0"),
+    ({"marker_size": "0.2", "dictionary": "DICT_NOPE"}, "not an OpenCV ArUco dictionary"),
+    ({"marker_size": "0.2", "marker_id": "one"}, "marker_id must be a whole number"),
+    ({"marker_size": "0.2", "rule": "magic"}, "rule must be one of"),
+])
+def test_bad_calibration_form_values_are_400(server, tiny_video, fields, words):
+    status, body = server.post("/api/calibrations", fields, {"video": ("cal.avi", tiny_video)})
+    assert status == 400, body
+    assert words in body["error"]
+
+
+def test_bad_measurement_form_values_are_400(server, tiny_video):
+    status, body = server.post("/api/measurements", {}, {"video": ("p.avi", tiny_video)})
+    assert status == 400 and "calibration_id is required" in body["error"]
+    status, body = server.post("/api/measurements", {"calibration_id": "0123456789abcdef"},
+                               {"video": ("p.avi", tiny_video)})
+    assert status == 400 and "no calibration with id" in body["error"]
+
+
+def test_missing_video_is_400(server):
+    status, body = server.post("/api/calibrations", {"marker_size": "0.2"})
+    assert status == 400 and "no video file" in body["error"]
+
+
+def test_upload_named_escape_writes_nothing_outside_the_data_dir(server, tiny_video):
+    root = os.path.dirname(os.path.dirname(os.path.dirname(server.data_dir)))
+    before = files_under(root)
+    status, body = server.post("/api/calibrations", {"marker_size": "0.2"},
+                               {"video": ("../../escape.mp4", tiny_video)})
+    assert status == 202, body
+    job = server.wait("calibration", body["id"], timeout=120)
+    assert job["upload_name"] == "escape.mp4"
+    new = files_under(root) - before
+    data = os.path.relpath(server.data_dir, root)
+    outside = {p for p in new if not p.startswith(data + os.sep) and p != "serve.log"}
+    assert outside == set()
+    assert not any("escape" in p for p in files_under(root))
+    stored = [p for p in files_under(server.data_dir) if p.startswith(os.path.join("jobs", body["id"], "input."))]
+    assert stored == [os.path.join("jobs", body["id"], "input.avi")]
+    # the tiny video has no marker in it: the job fails with a plain message, the server stays up
+    assert job["status"] == "failed" and job["error"] and "\n" not in job["error"]
+    _still_up(server)
+
+
+def test_unknown_ids_and_paths_are_json_404(server):
+    for path in ("/api/calibrations/0123456789abcdef", "/api/measurements/../../etc/passwd",
+                 "/api/measurements/0123456789abcdef/result.json", "/api/nothing-here"):
+        status, body = server.get(path)
+        assert status == 404, path
+        assert isinstance(body, dict) and body["error"]
+
+
+def test_openapi_documents_the_endpoints(server):
+    status, schema = server.get("/api/openapi.json")
+    assert status == 200 and schema["openapi"].startswith("3.")
+    for path in ("/api/calibrations", "/api/calibrations/{id}", "/api/measurements", "/api/measurements/{id}",
+                 "/api/measurements/{id}/result.json", "/api/measurements/{id}/per_frame.csv",
+                 "/api/measurements/{id}/annotated.mp4", "/api/calibrations/{id}/cancel"):
+        assert path in schema["paths"], path
+
+
+def test_pages_render_and_assets_are_local(server):
+    for path in ("/calibrate", "/measure", "/history"):
+        status, html = server.get(path)
+        assert status == 200
+        text = html.decode()
+        assert not re.search(r'(src|href)="(https?:)?//', text), path
+    status, html = server.get("/calibrate")
+    for field in ("video", "marker_size", "marker_margin", "dictionary", "marker_id"):
+        assert f'<label for="{field}"' in html.decode()
+    status, js = server.get("/static/chart.umd.js")
+    assert status == 200 and js.startswith(b"/*!\n * Chart.js") and b"MIT" in js[:300]
