@@ -190,8 +190,9 @@ def _initial_frames(model: _Model, g: dict, corners_und: np.ndarray, size_m: flo
         center_px = corners_und.mean(axis=1)
         # scale: the marker's side on the ground plane seen from a unit-height camera
         g1 = unit.ground_points(corners_und.reshape(-1, 2)).reshape(-1, 4, 3)
-        side = np.nanmean(np.linalg.norm(np.roll(g1, -1, axis=1) - g1, axis=2), axis=1)
-        H = float(np.nanmedian(size_m / side))
+        side = np.linalg.norm(np.roll(g1, -1, axis=1) - g1, axis=2).mean(axis=1)
+        side = side[np.isfinite(side) & (side > 0)]
+        H = float(np.median(size_m / side)) if len(side) else np.nan
         g["camera_height_m"] = H if np.isfinite(H) and H > 0 else 1.5
         cam = Camera(unit.image_size, K, np.zeros(5), *_pose_at_height(unit, g["camera_height_m"]))
         centre = cam.ground_points(center_px)

@@ -29,6 +29,7 @@ import datetime as _dt
 import json
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from .camera import Camera, camera_from_dict
@@ -176,3 +177,210 @@ def _plain(x):
     if isinstance(x, float) and not np.isfinite(x):
         return None
     return x
+
+
+# ---------------------------------------------------------------------------------- from a marker video
+MIN_MARKER_FRAMES = 10
+MIN_DISTANCE_SPAN_FRAC = 0.1  # of the frame height: the rules need the marker at varied distances
+EDGE_BORDER_PX = 2.0  # a marker this close to the frame's edge is not wholly in view
+
+
+def distance_from_bottom(y, image_height: int) -> np.ndarray:
+    """The paper's "distance from the lower edge of the frame" of image row(s) ``y``, in pixels
+    (the convention shared by calibration and measurement: ``image_height - y``)."""
+    return image_height - np.asarray(y, dtype=float)
+
+
+def marker_observation(frame: int, marker_id: int, corners: np.ndarray, image_height: int,
+                       marker: MarkerSpec, refined: bool = True) -> dict:
+    """One frame's measurements of the marker (corners TL, TR, BR, BL in image order).
+
+    Upright board: height = mean of the two vertical sides, distance = its lower side's distance
+    from the frame's bottom, moved down by the margin (``margin / Cf`` pixels) to the ground contact.
+    On the floor the vertical sides are foreshortened: the height is the mean of the two horizontal
+    sides and the distance is that of the marker's centre, which lies on the ground."""
+    from . import markers
+
+    c = np.asarray(corners, dtype=float).reshape(4, 2)
+    if marker.on_floor:
+        size_px = float((np.linalg.norm(c[1] - c[0]) + np.linalg.norm(c[2] - c[3])) / 2)
+        distance = float(distance_from_bottom(c[:, 1].mean(), image_height))
+        ground = distance
+    else:
+        size_px = markers.height_px(c)
+        distance = float(distance_from_bottom(markers.lower_edge_y(c), image_height))
+        ground = distance - marker.margin_m * size_px / marker.size_m
+    return {"frame": int(frame), "marker_id": int(marker_id), "corners": c.tolist(), "height_px": size_px,
+            "distance_px": distance, "ground_distance_px": float(ground), "cf": marker.size_m / size_px,
+            "refined": bool(refined)}
+
+
+def _scan_video(video, marker: MarkerSpec, quiet: bool, progress):
+    """Per-frame marker corners (refined), frames kept for a dictionary scan, partial sightings."""
+    from . import markers
+
+    try:
+        detector = markers.make_detector(marker.dictionary)
+        cells = markers.cells_across(marker.dictionary)
+    except ValueError as err:
+        raise UserError(str(err)) from None
+    w, h = video.info.size
+    seen, partial, samples, other_ids = [], 0, [], set()
+    n_read = 0
+    sample_every = max(1, (video.info.frame_count or 60) // 6)
+    for index, frame in video.frames(quiet=quiet, desc="calibrate", progress=progress):
+        n_read += 1
+        gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        if index % sample_every == 0 and len(samples) < 8:
+            samples.append(gray)
+        for marker_id, corners in markers.detect(gray, detector):
+            if marker.marker_id is not None and marker_id != marker.marker_id:
+                other_ids.add(marker_id)
+                continue
+            if not markers.wholly_inside(corners, (w, h), EDGE_BORDER_PX):
+                partial += 1
+                continue
+            refined, edges = markers.refine_corners(gray, corners, cells)
+            seen.append((index, marker_id, refined, edges is not None))
+    return seen, partial, samples, n_read, sorted(other_ids)
+
+
+def _moving_marker(seen, image_height: int) -> int:
+    """The id of the marker that was carried around: it sweeps a tenth of the frame's height or
+    more, then the most sightings whose edges could be fitted (a marker pinned to a wall, or a
+    pattern in the background that decodes as one, stays put)."""
+    def score(marker_id):
+        mine = [s for s in seen if s[1] == marker_id]
+        y = [float(np.mean(c[2:, 1])) for _, _, c, _ in mine]
+        return (np.ptp(y) >= 0.1 * image_height, sum(ok for *_, ok in mine), len(mine))
+
+    return max({s[1] for s in seen}, key=score)
+
+
+def _no_marker_error(video_path: str, marker: MarkerSpec, n_read: int, samples, other_ids) -> UserError:
+    from . import markers
+
+    what = f"{marker.dictionary}" + (f" id {marker.marker_id}" if marker.marker_id is not None else "")
+    msg = f"no ArUco marker of {what} found in {n_read} frames of {video_path}"
+    if other_ids:
+        return UserError(f"{msg}; it shows {marker.dictionary} id(s) {', '.join(map(str, other_ids))} "
+                         "(pick one with --marker-id)")
+    found = markers.scan_dictionaries(samples, [n for n in markers.COMMON_DICTIONARIES if n != marker.dictionary])
+    if found:
+        hits = "; ".join(f"{name} (ids {', '.join(map(str, ids))})" for name, ids in found.items())
+        return UserError(f"{msg}; markers of other dictionaries are visible: {hits} (use --dictionary)")
+    return UserError(f"{msg}, nor of the common dictionaries ({', '.join(markers.COMMON_DICTIONARIES)})")
+
+
+def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None, intrinsics=None,
+                    quiet: bool = True, progress=None, solve_camera: bool = True) -> Calibration:
+    """Calibrate from a video of an ArUco marker moved over the ground (library entry point).
+
+    Detects the marker per frame (only ``marker.dictionary``, and ``marker.marker_id`` if set),
+    locates its corners without bias, fits the paper's function rules Cf(ground distance) (the best
+    by leave-one-out RMS, or ``rule``), and bundle-adjusts a metric camera to all the corners
+    (``intrinsics = (K, dist)`` or ``{"K", "dist"}`` fixes the lens). ``progress`` gets 0..1.
+    Bad input raises :class:`UserError` (one line)."""
+    from . import bundle
+    from .rules import RULE_NAMES, choose_rule, fit_all_rules
+    from .video import VideoSource
+
+    if rule is not None and rule not in RULE_NAMES:
+        raise UserError(f"unknown function rule {rule!r} (choose from {', '.join(RULE_NAMES)})")
+    if not (marker.size_m > 0) or marker.margin_m < 0:
+        raise UserError("the marker size must be > 0 and its margin >= 0 (metres)")
+    if marker.on_floor and marker.margin_m:
+        marker = MarkerSpec(marker.size_m, 0.0, marker.dictionary, marker.marker_id, True)
+    K_dist = _intrinsics_tuple(intrinsics)
+    video = VideoSource(video_path)
+    w, h = video.info.size
+    if K_dist is not None and K_dist[2] is not None and tuple(K_dist[2]) != (w, h):
+        raise UserError(f"the intrinsics are for {K_dist[2][0]}x{K_dist[2][1]} images, the video is {w}x{h}")
+    scan_progress = (lambda f: progress(0.85 * f)) if progress else None
+    seen, partial, samples, n_read, other_ids = _scan_video(video, marker, quiet, scan_progress)
+    if n_read == 0:
+        raise UserError(f"video file has no readable frames: {video_path}")
+    if not seen:
+        if partial:
+            raise UserError(f"the marker ({marker.dictionary}) is never wholly inside the frame in {video_path} "
+                            f"({partial} sightings touch the frame's edge): keep all of it in view")
+        raise _no_marker_error(video_path, marker, n_read, samples, other_ids)
+    ids_seen = sorted({s[1] for s in seen})
+    if len(ids_seen) > 1:
+        seen = [s for s in seen if s[1] == _moving_marker(seen, h)]
+    refined = [s for s in seen if s[3]]
+    n_unrefined = len(seen) - len(refined)
+    if len(refined) >= max(MIN_MARKER_FRAMES, len(seen) // 2):
+        seen = refined  # the detector's own corners sit ~0.3-1 px inside: keep them out
+    observations = [marker_observation(i, mid, c, h, marker, ok) for i, mid, c, ok in seen]
+    if len(observations) < MIN_MARKER_FRAMES:
+        raise UserError(f"only {len(observations)} frames of {video_path} show the whole marker; need at least "
+                        f"{MIN_MARKER_FRAMES}: film it longer, moving from near to far")
+    d = np.array([o["ground_distance_px"] for o in observations])
+    cf = np.array([o["cf"] for o in observations])
+    span = float(d.max() - d.min())
+    if span < MIN_DISTANCE_SPAN_FRAC * h:
+        raise UserError(f"the marker covers only {span:.0f} px of distance from the frame's bottom (need "
+                        f"{MIN_DISTANCE_SPAN_FRAC * h:.0f} px, a tenth of the frame): carry it from near the "
+                        "camera to the far end of the area where people will walk")
+    rules = fit_all_rules(d, cf, size_m=marker.size_m)
+    chosen = rule or choose_rule(rules)
+    camera, report = None, {}
+    if solve_camera:
+        corners = np.array([o["corners"] for o in observations])
+        try:
+            camera, report = bundle.solve_camera(corners, (w, h), marker.size_m, marker.margin_m, marker.on_floor,
+                                                 intrinsics=None if K_dist is None else K_dist[:2])
+        except (ValueError, np.linalg.LinAlgError) as err:
+            report = {"error": f"the camera could not be solved: {err}", "warnings": []}
+        if camera is not None:
+            frame_rms = dict(zip(report["frames_adjusted"], report["frame_residual_rms_px"]))
+            for k, o in enumerate(observations):
+                if k in frame_rms:
+                    o["reprojection_rms_px"] = frame_rms[k]
+            report["frames_adjusted"] = [observations[k]["frame"] for k in report["frames_adjusted"]]
+            report["frames_rejected"] = [observations[k]["frame"] for k in report["frames_rejected"]]
+    unrefined = sum(not o["refined"] for o in observations)
+    if unrefined:
+        report.setdefault("warnings", []).append(
+            f"{unrefined} of {len(observations)} marker frames kept the detector's corners (the edge fit failed): "
+            "those look ~2 % small; use a bigger marker, keep it nearer, give it a white border of a cell or more")
+    if progress:
+        progress(1.0)
+    return Calibration(
+        image_size=(w, h),
+        source={"kind": "marker-video", "video": str(video_path), "frames_read": n_read,
+                "frames_with_marker": len(observations), "marker_sightings_at_edge": partial,
+                "frames_edge_fit_failed": n_unrefined,
+                "other_marker_ids": [i for i in ids_seen if i != observations[0]["marker_id"]] + other_ids,
+                "intrinsics_given": K_dist is not None},
+        marker=MarkerSpec(marker.size_m, marker.margin_m, marker.dictionary,
+                          marker.marker_id if marker.marker_id is not None else observations[0]["marker_id"],
+                          marker.on_floor),
+        observations=observations, rules=rules, chosen_rule=chosen,
+        valid_range_px=(float(d.min()), float(d.max())), camera=camera, camera_report=report,
+    )
+
+
+def _intrinsics_tuple(intrinsics):
+    """(K, dist, image_size or None) from a (K, dist) pair or a {"K", "dist", "image_size"} dict."""
+    if intrinsics is None:
+        return None
+    if isinstance(intrinsics, dict):
+        K, dist, size = intrinsics.get("K"), intrinsics.get("dist", [0, 0, 0, 0, 0]), intrinsics.get("image_size")
+    else:
+        (K, dist), size = intrinsics, None
+    try:
+        K = np.asarray(K, dtype=float)
+        dist = np.asarray(dist, dtype=float).ravel()
+        size = None if size is None else tuple(int(v) for v in size)
+    except (TypeError, ValueError):
+        raise UserError("intrinsics: K and dist must be numbers") from None
+    if K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0 \
+            or np.any(K[2] != [0, 0, 1]) or K[1, 0] != 0:
+        raise UserError("intrinsics: K must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0")
+    if dist.size not in (4, 5, 8, 12, 14) or not np.all(np.isfinite(dist)) or (dist.size > 5 and np.any(dist[5:])):
+        raise UserError("intrinsics: dist must be [k1, k2, p1, p2(, k3)] (finite numbers)")
+    if size is not None and (len(size) != 2 or min(size) <= 0):
+        raise UserError("intrinsics: image_size must be [width, height]")
+    return K, dist[:5], size

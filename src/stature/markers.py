@@ -155,6 +155,15 @@ def _fit_side(gray: np.ndarray, p0: np.ndarray, p1: np.ndarray, centre: np.ndarr
     return EdgeFit(N / norm, float(k / norm), sig, float(c), rms, int(len(val)))
 
 
+def _cell_across(quad: np.ndarray, k: int, cells: int) -> float:
+    """One cell's width across side k of the quadrilateral: the opposite side's mean distance from
+    side k's line over the cell count (foreshortened markers have thin cells across some sides)."""
+    p0, p1 = quad[k], quad[(k + 1) % 4]
+    t = (p1 - p0) / np.linalg.norm(p1 - p0)
+    far = quad[[(k + 2) % 4, (k + 3) % 4]] - p0
+    return float(np.mean(np.abs(far[:, 0] * t[1] - far[:, 1] * t[0]))) / cells
+
+
 def _int_ndtr(u: np.ndarray) -> np.ndarray:
     """Antiderivative of the normal CDF: u Phi(u) + phi(u)."""
     return u * ndtr(u) + np.exp(-0.5 * u * u) / np.sqrt(2 * np.pi)
@@ -175,12 +184,12 @@ def refine_corners(gray: np.ndarray, corners: np.ndarray, cells: int = 6, iterat
     edges = None
     for _ in range(iterations):
         centre = current.mean(axis=0)
-        cell = np.mean(np.linalg.norm(np.roll(current, -1, axis=0) - current, axis=1)) / cells
-        fits = [_fit_side(g, current[k], current[(k + 1) % 4], centre, cell) for k in range(4)]
+        fits = [_fit_side(g, current[k], current[(k + 1) % 4], centre, _cell_across(current, k, cells))
+                for k in range(4)]
         if any(f is None for f in fits):
             return np.asarray(corners, float).reshape(4, 2), None
         new = np.array([_intersect(fits[(k - 1) % 4], fits[k]) for k in range(4)])
-        if not np.all(np.isfinite(new)) or np.abs(new - current).max() > max(2.0, 0.5 * cell):
+        if not np.all(np.isfinite(new)) or np.abs(new - current).max() > 2.0:
             return np.asarray(corners, float).reshape(4, 2), None
         current, edges = new, fits
     return current, edges
