@@ -61,21 +61,39 @@ def rule_table(cal: dict) -> list[dict]:
 
 
 def camera_summary(cal: dict) -> dict | None:
-    """Pitch, roll, height and focal length of the solved camera, or None where there is none."""
+    """The solved camera: pitch, roll, height and focal length (with 1-sigma where the bundle
+    adjustment gave one) and how well it fits, or None where there is no camera."""
     camera = cal.get("camera")
     if not camera:
         return None
     derived = camera.get("derived") or {}
     report = cal.get("camera_report") or {}
+    sigmas = report.get("sigmas") if isinstance(report.get("sigmas"), dict) else {}
+    pose = [(label, derived.get(key), sigmas.get(key), unit, digits) for label, key, unit, digits in (
+        ("Pitch", "pitch_deg", "°", 2), ("Roll", "roll_deg", "°", 2),
+        ("Height", "camera_height_m", " m", 3), ("Focal length", "focal_px", " px", 1))]
+    fit = [(label, report.get(key), fmt) for label, key, fmt in (
+        ("Method", "method", "{}"), ("Frames used", "n_frames", "{}"),
+        ("Residual RMS", "residual_rms_px", "{:.3f} px"), ("Residual max", "residual_max_px", "{:.3f} px"))]
+    facts = [{"label": label, "value": _with_sigma(value, sigma, unit, digits)}
+             for label, value, sigma, unit, digits in pose if _finite(value)]
+    facts += [{"label": label, "value": fmt.format(value)} for label, value, fmt in fit
+              if value is not None and not isinstance(value, (dict, list))]
+    if isinstance(report.get("converged"), bool):
+        facts.append({"label": "Converged", "value": "yes" if report["converged"] else "no"})
     return {
-        "pitch_deg": derived.get("pitch_deg"),
-        "roll_deg": derived.get("roll_deg"),
-        "camera_height_m": derived.get("camera_height_m"),
-        "focal_px": derived.get("focal_px"),
-        "image_size": camera.get("image_size"),
-        "report": {k: v for k, v in report.items() if _finite(v) or isinstance(v, str)},
+        "pitch_deg": derived.get("pitch_deg"), "roll_deg": derived.get("roll_deg"),
+        "camera_height_m": derived.get("camera_height_m"), "focal_px": derived.get("focal_px"),
+        "image_size": camera.get("image_size"), "facts": facts,
         "warnings": [str(w) for w in report.get("warnings") or []],
     }
+
+
+def _with_sigma(value: float, sigma, unit: str, digits: int) -> str:
+    text = f"{value:.{digits}f}"
+    if _finite(sigma):
+        text += f" ± {sigma:.{digits}f}"
+    return text + unit
 
 
 def measurement_chart(result: dict) -> dict:
