@@ -15,6 +15,8 @@ import urllib.error
 import urllib.request
 import uuid
 
+import pytest
+
 _NO_PROXY = urllib.request.build_opener(urllib.request.ProxyHandler({}))
 
 
@@ -142,3 +144,23 @@ def files_under(folder: str) -> set[str]:
         for name in names:
             out.add(os.path.relpath(os.path.join(root, name), folder))
     return out
+
+
+# --------------------------------------------------------------------- rendered media
+
+@pytest.fixture(scope="session")
+def web_media(tmp_path_factory) -> dict:
+    """A short rendered scene (640x360, 15 fps): a marker sweep and a person who walks in and
+    stops. ``{"marker", "people"}``: video paths; ``marker_truth``: the sweep's truth (marker size,
+    margin, dictionary, id); ``people_heights``: the true standing heights."""
+    from stature import synth
+    from stature.camera import Camera
+
+    camera = Camera.from_pose((640, 360), 520.0, 2.2, 10.0)
+    walker = synth.PersonSpec(1.78, ((5.0, -3.6), (5.0, 0.0)), speed_mps=1.4, stay_at_end=True)
+    scene = synth.Scene("web", camera, fps=15.0, marker=synth.MarkerSweep(n_frames=60), people=(walker,),
+                        people_frames=45, seed=4)
+    out = synth.render_scene(scene, str(tmp_path_factory.mktemp("web-media")))
+    truth = out["truth_data"]
+    return {"marker": out["calibration"], "people": out["people"], "marker_truth": truth["calibration"],
+            "people_heights": [p["standing_height_m"] for p in truth["people"]["people"]]}

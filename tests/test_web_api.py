@@ -10,12 +10,13 @@ import os
 import re
 import subprocess
 import sys
+import time
 
 import cv2
 import numpy as np
 import pytest
 
-from _web_helpers import Server, files_under
+from _web_helpers import Server, files_under, web_media  # noqa: F401  (web_media is a fixture)
 from stature.web.forms import FormError, display_name, motion, sniff_container
 from stature.web.store import INTERRUPTED, Store, new_job_id
 
@@ -180,3 +181,140 @@ def test_pages_render_and_assets_are_local(server):
         assert f'<label for="{field}"' in html.decode()
     status, js = server.get("/static/chart.umd.js")
     assert status == 200 and js.startswith(b"/*!\n * Chart.js") and b"MIT" in js[:300]
+
+
+# --------------------------------------------------------------------- the real pipeline (slow)
+@pytest.fixture(scope="module")
+def slow_server(tmp_path_factory):
+    root = tmp_path_factory.mktemp("web-slow")
+    srv = Server(str(root / "data"), max_upload_mb=50, workers=2, log_path=str(root / "serve.log")).start()
+    yield srv
+    srv.stop()
+
+
+def _read(path: str) -> bytes:
+    with open(path, "rb") as f:
+        return f.read()
+
+
+def _calibration_fields(truth: dict) -> dict:
+    marker = truth["marker"]
+    return {"marker_size": marker["size_m"], "marker_margin": marker["margin_m"],
+            "dictionary": marker["dictionary"], "marker_id": marker["marker_id"]}
+
+
+@pytest.fixture(scope="module")
+def calibration(slow_server, web_media):
+    status, body = slow_server.post("/api/calibrations", _calibration_fields(web_media["marker_truth"]),
+                                    {"video": ("marker.mp4", _read(web_media["marker"]))})
+    assert status == 202, body
+    job = slow_server.wait("calibration", body["id"])
+    assert job["status"] == "done", job
+    return job
+
+
+def _measure(server: Server, web_media, calibration_id: str, **fields) -> str:
+    status, body = server.post("/api/measurements", {"calibration_id": calibration_id, **fields},
+                               {"video": ("people.mp4", _read(web_media["people"]))})
+    assert status == 202, body
+    return body["id"]
+
+
+@pytest.fixture(scope="module")
+def measurement(slow_server, web_media, calibration):
+    job = slow_server.wait("measurement", _measure(slow_server, web_media, calibration["id"], motion="on"))
+    assert job["status"] == "done", job
+    return job
+
+
+@pytest.mark.slow
+def test_calibration_job_gives_the_calibration_and_its_plot(slow_server, calibration):
+    cal = calibration["calibration"]
+    assert calibration["progress"] == 1.0 and calibration["error"] is None
+    assert cal["schema"] == "stature.calibration" and cal["observations"] and cal["rules"]
+    status, downloaded = slow_server.get(f"/api/calibrations/{calibration['id']}/calibration.json")
+    assert status == 200 and downloaded == cal
+    status, plot = slow_server.get(f"/api/calibrations/{calibration['id']}/plot")
+    assert status == 200
+    assert len(plot["observations"]) == len([o for o in cal["observations"] if o.get("cf") is not None])
+    assert set(plot["curves"]) == set(cal["rules"])
+    status, listing = slow_server.get("/api/calibrations")
+    assert calibration["id"] in [c["id"] for c in listing["calibrations"]]
+
+
+@pytest.mark.slow
+def test_measurement_gives_the_same_heights_as_the_cli(slow_server, web_media, measurement, tmp_path):
+    result = measurement["result"]
+    assert set(result) >= {"video", "frames", "method", "people", "per_frame"}
+    assert result["people"], result
+    job_id = measurement["id"]
+    status, downloaded = slow_server.get(f"/api/measurements/{job_id}/result.json")
+    assert status == 200 and downloaded == result
+    status, csv_text = slow_server.get(f"/api/measurements/{job_id}/per_frame.csv")
+    assert status == 200 and len(csv_text.decode().strip().splitlines()) == len(result["per_frame"]) + 1
+    status, annotated = slow_server.get(f"/api/measurements/{job_id}/annotated.mp4")
+    assert status == 200 and sniff_container(annotated[:64]) in ("mp4", "mov")
+    status, frames = slow_server.get(f"/api/measurements/{job_id}/frames")
+    assert status == 200 and frames["frames"]
+    status, jpeg = slow_server.get(frames["frames"][0]["url"])
+    assert status == 200 and jpeg[:3] == b"\xff\xd8\xff"
+
+    cal_path, out = tmp_path / "CAL.json", tmp_path / "RESULT.json"
+    cal_path.write_text(json.dumps(slow_server.get(f"/api/calibrations/{measurement['calibration_id']}"
+                                                   "/calibration.json")[1]))
+    cli = subprocess.run([sys.executable, "-m", "stature", "measure", web_media["people"], "-c", str(cal_path),
+                          "-o", str(out), "--motion", "mog2", "--quiet"], capture_output=True, text=True)
+    assert cli.returncode == 0, cli.stderr
+    expected = json.loads(out.read_text())
+    assert [(p["id"], p["height_m"], p["interval_m"]) for p in result["people"]] == \
+           [(p["id"], p["height_m"], p["interval_m"]) for p in expected["people"]]
+    assert [(r["frame"], r["id"], r["height_m"]) for r in result["per_frame"]] == \
+           [(r["frame"], r["id"], r["height_m"]) for r in expected["per_frame"]]
+    truths = web_media["people_heights"]
+    for person in result["people"]:
+        assert min(abs(person["height_m"] - t) for t in truths) < 0.10
+
+
+@pytest.mark.slow
+def test_two_jobs_at_once_do_not_disturb_each_other(slow_server, web_media, calibration, measurement):
+    first = _measure(slow_server, web_media, calibration["id"], motion="mog2")
+    second = _measure(slow_server, web_media, calibration["id"], motion="mog2")
+    a, b = slow_server.wait("measurement", first), slow_server.wait("measurement", second)
+    assert a["status"] == b["status"] == "done", (a, b)
+    assert a["started"] < b["finished"] and b["started"] < a["finished"]  # they ran side by side
+    assert a["result"]["people"] == b["result"]["people"] == measurement["result"]["people"]
+    assert a["result"]["per_frame"] == b["result"]["per_frame"]
+
+
+@pytest.mark.slow
+def test_cancel_a_running_job(slow_server, web_media, calibration):
+    job_id = _measure(slow_server, web_media, calibration["id"])
+    status, body = slow_server.post(f"/api/measurements/{job_id}/cancel")
+    assert status == 200 and body["status"] == "cancelled"
+    job = slow_server.wait("measurement", job_id)
+    assert job["status"] == "cancelled" and job["result"] is None
+    status, body = slow_server.post(f"/api/measurements/{job_id}/cancel")
+    assert status == 409
+    assert slow_server.get(f"/api/measurements/{job_id}/result.json")[0] == 409
+
+
+@pytest.mark.slow
+def test_restart_keeps_results_and_fails_jobs_a_crash_interrupted(slow_server, web_media, calibration, measurement):
+    running = _measure(slow_server, web_media, calibration["id"])
+    for _ in range(200):
+        if slow_server.get(f"/api/measurements/{running}")[1]["status"] == "running":
+            break
+        time.sleep(0.05)
+    slow_server.stop(kill=True)  # a crash: no chance to tidy up
+    slow_server.start()
+    status, job = slow_server.get(f"/api/measurements/{measurement['id']}")
+    assert status == 200 and job["status"] == "done" and job["result"] == measurement["result"]
+    status, cal = slow_server.get(f"/api/calibrations/{calibration['id']}")
+    assert cal["status"] == "done" and cal["calibration"] == calibration["calibration"]
+    status, crashed = slow_server.get(f"/api/measurements/{running}")
+    assert crashed["status"] == "failed" and crashed["error"] == INTERRUPTED
+    status, listing = slow_server.get("/api/measurements")
+    assert [m["id"] for m in listing["measurements"]][-1] == measurement["id"]  # newest first
+    slow_server.stop()  # a clean stop and start
+    slow_server.start()
+    assert slow_server.get(f"/api/measurements/{measurement['id']}")[1]["result"] == measurement["result"]
