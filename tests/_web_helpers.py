@@ -152,7 +152,8 @@ def files_under(folder: str) -> set[str]:
 def web_media(tmp_path_factory) -> dict:
     """A short rendered scene (640x360, 15 fps): a marker sweep and a person who walks in and
     stops. ``{"marker", "people"}``: video paths; ``marker_truth``: the sweep's truth (marker size,
-    margin, dictionary, id); ``people_heights``: the true standing heights."""
+    margin, dictionary, id); ``people_truth``: per-frame truth of the people video (head-top and
+    sole pixels...); ``people_heights``: the true standing heights."""
     from stature import synth
     from stature.camera import Camera
 
@@ -163,4 +164,5 @@ def web_media(tmp_path_factory) -> dict:
     out = synth.render_scene(scene, str(tmp_path_factory.mktemp("web-media")))
     truth = out["truth_data"]
     return {"marker": out["calibration"], "people": out["people"], "marker_truth": truth["calibration"],
+            "people_truth": truth["people"],
             "people_heights": [p["standing_height_m"] for p in truth["people"]["people"]]}

@@ -276,6 +276,27 @@ def test_measurement_gives_the_same_heights_as_the_cli(slow_server, web_media, m
 
 
 @pytest.mark.slow
+def test_hand_marked_points_on_a_measurement(slow_server, web_media, measurement):
+    job_id = measurement["id"]
+    status, jpeg = slow_server.get(f"/api/measurements/{job_id}/video-frames/10.jpg")
+    assert status == 200 and jpeg[:3] == b"\xff\xd8\xff"
+    frames = web_media["people_truth"]["frames"]
+    pairs = [{"person": "p", "frame": f, "head_x": row["head_top_px"][0], "head_y": row["head_top_px"][1],
+              "foot_x": row["sole_px"][0], "foot_y": row["sole_px"][1], "walking": row["walking"]}
+             for f in (30, 38, 44) for row in frames[f]["people"]]
+    status, body = slow_server.request("POST", f"/api/measurements/{job_id}/points",
+                                       json.dumps({"points": pairs}).encode(), {"Content-Type": "application/json"})[:2]
+    assert status == 200, body
+    person = json.loads(body)["result"]["people"][0]
+    assert abs(person["height_m"] - web_media["people_heights"][0]) < 0.05
+    status, saved = slow_server.get(f"/api/measurements/{job_id}/points")
+    assert status == 200 and len(saved["points"]) == len(pairs)
+    status, body = slow_server.request("POST", f"/api/measurements/{job_id}/points", b'{"points": []}',
+                                       {"Content-Type": "application/json"})[:2]
+    assert status == 400 and json.loads(body)["error"]
+
+
+@pytest.mark.slow
 def test_two_jobs_at_once_do_not_disturb_each_other(slow_server, web_media, calibration, measurement):
     first = _measure(slow_server, web_media, calibration["id"], motion="mog2")
     second = _measure(slow_server, web_media, calibration["id"], motion="mog2")

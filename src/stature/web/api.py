@@ -6,6 +6,7 @@ from __future__ import annotations
 from flask import Blueprint, abort, current_app, jsonify, request, send_file
 
 from .. import __version__
+from ..errors import UserError
 from .charts import calibration_chart
 from .forms import FormError
 from .openapi import openapi_schema
@@ -125,6 +126,34 @@ def key_frame(job_id: str, frame: int):
     if path is None:
         return error(404, f"measurement {job_id} has no key frame {frame}")
     return send_file(path, mimetype="image/jpeg", max_age=3600)
+
+
+@api.get("/measurements/<job_id>/video-frames/<int:frame>.jpg")
+def video_frame(job_id: str, frame: int):
+    job = _job_or_404("measurement", job_id)
+    data = service().video_frame_jpeg(job, frame)
+    if data is None:
+        return error(404, f"the video of measurement {job_id} has no frame {frame}")
+    response = current_app.response_class(data, mimetype="image/jpeg")
+    response.cache_control.max_age = 3600
+    return response
+
+
+@api.get("/measurements/<job_id>/points")
+def get_points(job_id: str):
+    return jsonify(service().saved_points(_job_or_404("measurement", job_id)))
+
+
+@api.post("/measurements/<job_id>/points")
+def post_points(job_id: str):
+    job = _job_or_404("measurement", job_id)
+    body = request.get_json(silent=True)
+    if body is None:
+        return error(400, 'send JSON {"points": [...]} with Content-Type: application/json')
+    try:
+        return jsonify(service().measure_points(job, body))
+    except UserError as err:
+        return error(getattr(err, "status", 400), str(err))
 
 
 @api.get("/<plural>/<job_id>/<name>")

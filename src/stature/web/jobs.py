@@ -82,7 +82,7 @@ class JobRunner:
     def _launch(self, job: dict) -> None:
         job_id = job["id"]
         job_dir = self.store.job_dir(job_id)
-        spec = {"kind": job["kind"], "params": job["params"], "input": _input_path(job_dir),
+        spec = {"kind": job["kind"], "params": job["params"], "input": input_path(job_dir),
                 "calibration": (self.store.job_file(job["calibration_id"], "calibration.json")
                                 if job.get("calibration_id") else None)}
         with open(os.path.join(job_dir, "job.json"), "w", encoding="utf-8") as f:
@@ -144,7 +144,7 @@ class JobRunner:
                               error=f"the worker process ended unexpectedly (exit code {returncode})")
 
 
-def _input_path(job_dir: str) -> str:
+def input_path(job_dir: str) -> str:
     names = [n for n in os.listdir(job_dir) if n.startswith("input.")]
     if len(names) != 1:
         raise RuntimeError(f"job folder {job_dir} has no single input file")

@@ -80,6 +80,21 @@ def openapi_schema(max_upload_bytes: int) -> dict:
         "summary": "One annotated key frame",
         "parameters": [_ID, {"name": "frame", "in": "path", "required": True, "schema": {"type": "integer"}}],
         "responses": {"200": _file("image/jpeg", "JPEG"), "404": _ERROR}}}
+    paths["/api/measurements/{id}/video-frames/{frame}.jpg"] = {"get": {
+        "summary": "One frame of the uploaded video, unannotated (to mark head and foot on)",
+        "parameters": [_ID, {"name": "frame", "in": "path", "required": True, "schema": {"type": "integer"}}],
+        "responses": {"200": _file("image/jpeg", "JPEG"), "404": _ERROR}}}
+    paths["/api/measurements/{id}/points"] = {
+        "get": {"summary": "The head/foot pairs marked on this measurement's frames, and their heights",
+                "parameters": [_ID], "responses": {"200": _json(_ref("Points"), "pairs and result")}},
+        "post": {"summary": "Heights from hand-marked head/foot pairs (stature.points.measure_points with "
+                            "this measurement's calibration, which needs a camera); replaces the saved pairs",
+                 "parameters": [_ID],
+                 "requestBody": {"required": True, "content": {"application/json": {"schema": {
+                     "type": "object", "required": ["points"], "properties": {"points": {
+                         "type": "array", "items": _ref("PointPair")}}}}}},
+                 "responses": {"200": _json(_ref("Points"), "pairs and result"), "400": _ERROR}},
+    }
     paths["/api/health"] = {"get": {"summary": "Liveness, version, running jobs and upload limit",
                                     "responses": {"200": _json({"type": "object"}, "ok")}}}
     paths["/api/openapi.json"] = {"get": {"summary": "This document",
@@ -113,6 +128,15 @@ def openapi_schema(max_upload_bytes: int) -> dict:
             "JobSummary": {"allOf": [_ref("Job"), {"type": "object", "properties": {"summary": {
                 "type": ["object", "null"], "description": "calibrations: observations, rules, chosen_rule, "
                                                             "camera; measurements: frames, method, people"}}}]},
+            "PointPair": {"type": "object", "required": ["person", "frame", "head_x", "head_y", "foot_x", "foot_y"],
+                          "properties": {"person": {"type": "string"}, "frame": {"type": "integer"},
+                                         "head_x": {"type": "number"}, "head_y": {"type": "number"},
+                                         "foot_x": {"type": "number"}, "foot_y": {"type": "number"},
+                                         "walking": {"type": "boolean", "default": True}}},
+            "Points": {"type": "object", "properties": {
+                "points": {"type": "array", "items": _ref("PointPair")},
+                "result": {"type": ["object", "null"], "description": "measure_points' RESULT dict: people "
+                                                                      "with height_m and interval_m [lo, hi]"}}},
             "CalibrationForm": {"type": "object", "required": ["video", "marker_size"], "properties": {
                 "video": {"type": "string", "format": "binary", "description": "video of the ArUco marker "
                                                                                "moved across the ground"},

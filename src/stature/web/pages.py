@@ -128,6 +128,8 @@ def measurement(job_id: str):
         result = job["result"]
         context.update(
             result=result, chart=measurement_chart(result), frames=svc.key_frames(job["id"]),
+            points=svc.saved_points(job),
+            can_mark=bool(context["calibration"] and (context["calibration"]["result"] or {}).get("camera")),
             downloads=[(name, label) for name, label in ((RESULT_FILE, "RESULT.json"), (CSV_FILE, "per-frame CSV"),
                                                          (ANNOTATED_FILE, "annotated video"))
                        if svc.file(job["id"], name)])

@@ -13,6 +13,10 @@ from .jobs import JobRunner
 from .store import Store, new_job_id
 from .work import ANNOTATED_FILE, CALIBRATION_FILE, CSV_FILE, FRAMES_DIR, RESULT_FILE, listed_key_frames
 
+POINTS_FILE = "points.json"
+POINT_KEYS = ("person", "frame", "head_x", "head_y", "foot_x", "foot_y", "walking")
+MAX_POINTS = 5000
+
 
 @dataclass
 class Service:
@@ -49,6 +53,58 @@ class Service:
             raise
         self.runner.wake()
         return job_id
+
+    # ----------------------------------------------------------------- hand-marked points (issue 6)
+    def measure_points(self, job: dict, body) -> dict:
+        """Heights from head/foot pairs clicked on a measurement's frames, by
+        :func:`stature.points.measure_points` with the measurement's calibration; the pairs and
+        the result are kept in the job folder (``points.json``)."""
+        from ..calibration import Calibration
+        from ..files import write_json_atomic
+        from ..points import measure_points
+
+        points = body.get("points") if isinstance(body, dict) else None
+        if not isinstance(points, list) or not all(isinstance(p, dict) for p in points):
+            raise forms.FormError('send JSON {"points": [{"person", "frame", "head_x", "head_y", "foot_x", "foot_y"}]}')
+        if not points:
+            raise forms.FormError("no head/foot pairs: click a head, then the ground under it")
+        if len(points) > MAX_POINTS:
+            raise forms.FormError(f"at most {MAX_POINTS} pairs at once, got {len(points)}")
+        rows = [{k: p[k] for k in POINT_KEYS if k in p} for p in points]
+        calibration = self.store.get(job["calibration_id"] or "", "calibration")
+        if calibration is None or calibration["status"] != "done":
+            raise forms.FormError("this measurement's calibration is gone or not done")
+        result = measure_points(rows, Calibration.from_dict(calibration["result"]))
+        saved = {"points": rows, "result": result}
+        write_json_atomic(self.store.job_file(job["id"], POINTS_FILE), saved)
+        return saved
+
+    def saved_points(self, job: dict) -> dict:
+        import json
+
+        path = self.file(job["id"], POINTS_FILE)
+        if path is None:
+            return {"points": [], "result": None}
+        with open(path, encoding="utf-8") as f:
+            return json.load(f)
+
+    def video_frame_jpeg(self, job: dict, frame: int) -> bytes | None:
+        """One frame of the job's uploaded video as JPEG (for marking points), or None."""
+        import cv2
+
+        from .jobs import input_path
+
+        cap = cv2.VideoCapture(input_path(self.store.job_dir(job["id"])))
+        try:
+            if frame:
+                cap.set(cv2.CAP_PROP_POS_FRAMES, frame)
+            ok, image = cap.read()
+        finally:
+            cap.release()
+        if not ok or image is None:
+            return None
+        ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 90])
+        return data.tobytes() if ok else None
 
     # ----------------------------------------------------------------- reading jobs
     def file(self, job_id: str, name: str) -> str | None:
