@@ -68,13 +68,24 @@ class JobRunner:
         with self._lock:
             return len(self._procs)
 
+    def _env(self) -> dict:
+        """Share the cores between the jobs that may run at once (numeric libraries' thread pools)."""
+        threads = str(max(1, (os.cpu_count() or 1) // self.workers))
+        env = dict(os.environ)
+        for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "STATURE_THREADS"):
+            env.setdefault(name, threads)
+        return env
+
     # ----------------------------------------------------------------- scheduling
     def _schedule(self) -> None:
         while not self._stopping.is_set():
             if self.running() < self.workers:
                 job = self.store.next_queued()
                 if job is not None:
-                    self._launch(job)
+                    try:
+                        self._launch(job)
+                    except Exception as err:  # a broken job folder must not stop the scheduler
+                        self.store.finish(job["id"], "failed", error=f"could not start the job: {err}")
                     continue
             self._wake.wait(1.0)
             self._wake.clear()
@@ -93,7 +104,7 @@ class JobRunner:
             try:
                 with open(os.path.join(job_dir, "worker.log"), "ab") as log:
                     proc = subprocess.Popen(self.worker_command + [job_dir], stdout=subprocess.PIPE, stderr=log,
-                                            stdin=subprocess.DEVNULL, text=True, bufsize=1)
+                                            stdin=subprocess.DEVNULL, text=True, bufsize=1, env=self._env())
             except OSError as err:
                 self.store.finish(job_id, "failed", error=f"could not start a worker process: {err}")
                 return

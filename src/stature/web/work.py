@@ -170,7 +170,10 @@ RUNNERS = {"calibration": run_calibration, "measurement": run_measurement}
 
 
 def main(argv: list[str]) -> int:
+    import cv2
+
     job_dir = argv[0]
+    cv2.setNumThreads(int(os.environ.get("STATURE_THREADS") or -1))  # the server shares the cores
     report = Reporter()
     with open(os.path.join(job_dir, "job.json"), encoding="utf-8") as f:
         job = json.load(f)
