@@ -132,3 +132,134 @@ def test_deterministic():
     stage = synth.build_stage(cam, synth.Look(seed=5))
     b = [img for img, _ in synth.render_marker_frames(stage, sweep, seed=2)]
     assert all(np.array_equal(x, y) for x, y in zip(a, b))
+
+
+# ------------------------------------------------------------------------------------- people
+
+
+def _person_mask(stage, img):
+    """Pixels that differ from the (noise-free) background: the rendered people."""
+    bg = stage.to_image(stage.background)
+    return np.abs(img.astype(np.float32) - bg).max(axis=2) > 6
+
+
+def _people_scene(cam, people, frames, **kw):
+    return synth.Scene("test", cam, people=tuple(people), people_frames=frames,
+                       look=synth.Look(noise_sigma=0.0, **kw), seed=4)
+
+
+@pytest.mark.parametrize("dist", [(0, 0, 0, 0, 0), (-0.25, 0.04, 0, 0, 0)])
+def test_person_silhouette_matches_truth(dist):
+    cam = Camera.from_pose((640, 480), 600, 1.6, 4.0, dist=dist)
+    scene = _people_scene(cam, [synth.PersonSpec(1.75, ((5.0, 0.6),), speed_mps=0),
+                                synth.PersonSpec(1.62, ((4.0, -3.0), (4.0, 3.0)), start_frame=0)], 12)
+    stage = synth.build_stage(cam, scene.look)
+    for img, row in synth.render_people_frames(stage, scene):
+        mask = _person_mask(stage, img)
+        labels = np.zeros(mask.shape, int)
+        for p in row["people"]:
+            if p["cut_by_edge"] or p["occluded"]:
+                continue
+            x0, y0, x1, y1 = p["box_px"]
+            sub = mask[y0:y1 + 1, x0:x1 + 1]
+            ys, xs = np.nonzero(sub)
+            top, bottom = ys.min() + y0, ys.max() + y0
+            # silhouette extremes: the truth's sub-pixel outline point lies in the extreme pixel row
+            assert abs(top - p["silhouette_top_px"][1]) <= 1.0
+            assert abs(bottom - p["silhouette_bottom_px"][1]) <= 1.0
+            # the head top seen by this camera (a little below the head) is the silhouette's top
+            assert abs(p["head_top_px"][1] - p["silhouette_top_px"][1]) < 1.0
+            assert not labels[y0:y1 + 1, x0:x1 + 1].any()  # these two never overlap in this scene
+            labels[y0:y1 + 1, x0:x1 + 1] = 1
+            # the box is tight: nothing outside it differs from the background nearby
+            ring = mask[max(0, y0 - 3):y1 + 4, max(0, x0 - 3):x1 + 4].sum() - sub.sum()
+            assert ring <= 0.03 * sub.sum() + 20  # the soft shadow at the feet and anti-aliasing
+
+
+def test_walker_heights_soles_and_gait():
+    from stature.synth_body import GaitState, body_ellipsoids, head_top, random_outfit
+
+    outfit = random_outfit(np.random.default_rng(0))
+    tops, lowest = [], []
+    for k in range(60):
+        state = GaitState((0.0, 5.0), 0.3, True, distance_m=k * 0.05)
+        body = body_ellipsoids(1.80, outfit, state, bob_m=0.04)
+        tops.append(head_top(body)[2])
+        shoes = [e for e in body if e.part == "shoe"]
+        lowest.append(min(e.center[2] - np.linalg.norm(e.A[2]) for e in shoes))
+    tops = np.array(tops)
+    assert abs(tops.max() - 1.80) < 0.002  # standing height at mid-stance
+    assert 0.035 < 1.80 - tops.min() < 0.045  # the dip at double support
+    assert max(lowest) < 0  # some foot always reaches the ground (the shoes are cut at Z = 0)
+    still = body_ellipsoids(1.80, outfit, GaitState((0.0, 5.0), 0.0, False, time_s=1.3))
+    assert abs(head_top(still)[2] - 1.80) < 1e-9
+
+
+def test_people_truth_flags_occlusion_and_edges():
+    cam = Camera.from_pose((320, 240), 300, 1.7, 6.0)
+    scene = _people_scene(cam, [synth.crossing(cam, 1.7, 5.0, speed_mps=2.5),
+                                synth.crossing(cam, 1.8, 7.0, left_to_right=False, speed_mps=2.5)], 60)
+    stage = synth.build_stage(cam, scene.look)
+    rows = [row for _, row in synth.render_people_frames(stage, scene)]
+    far = [p for r in rows for p in r["people"] if p["id"] == 1]
+    near = [p for r in rows for p in r["people"] if p["id"] == 0]
+    assert any(p["occluded"] and p["visible_fraction"] < 0.6 for p in far)
+    assert not any(p["occluded"] for p in near)
+    assert near[0]["cut_by_edge"] and near[0]["in_frame_fraction"] < 1
+    assert any(not p["cut_by_edge"] and p["visible_fraction"] > 0.999 for p in near)
+    for p in far + near:
+        assert p["visible_fraction"] <= p["in_frame_fraction"] + 1e-6
+        assert p["sole_world"][2] == 0.0 and p["height_m"] <= p["standing_height_m"] + 1e-9
+
+
+@pytest.mark.slow
+def test_detector_finds_rendered_people():
+    import os
+
+    os.environ.setdefault("STATURE_CACHE", "/tmp/stc")
+    from stature.detector import SSDLitePersonDetector
+
+    det = SSDLitePersonDetector(min_score=0.1)
+    cam = Camera.from_pose((640, 480), 600, 1.8, 6.0)
+    scene = synth.Scene("det", cam, people=(synth.crossing(cam, 1.76, 5.0), synth.crossing(cam, 1.64, 9.0, False),
+                                            synth.PersonSpec(1.85, ((3.8, 1.5),), speed_mps=0)),
+                        people_frames=100, seed=2)
+    stage = synth.build_stage(cam, scene.look)
+    hits, total = 0, 0
+    for img, row in synth.render_people_frames(stage, scene):
+        if row["frame"] % 7:
+            continue
+        found = det(img)
+        for p in row["people"]:
+            if p["box_px"] is None or p["visible_fraction"] < 0.95:
+                continue
+            x0, y0, x1, y1 = p["box_px"]
+            assert 90 <= y1 - y0 <= 320
+            total += 1
+            for b, s in zip(found.xyxy, found.confidence):
+                ix = max(0, min(b[2], x1 + 1) - max(b[0], x0)) * max(0, min(b[3], y1 + 1) - max(b[1], y0))
+                union = (b[2] - b[0]) * (b[3] - b[1]) + (x1 + 1 - x0) * (y1 + 1 - y0) - ix
+                if ix / union > 0.5 and s >= 0.3:
+                    hits += 1
+                    break
+    assert total >= 20
+    assert hits >= 0.85 * total, (hits, total)
+
+
+@pytest.mark.slow
+def test_render_scene_writes_videos_and_truth(tmp_path):
+    import json
+
+    scenes = {s.name: s for s in synth.standard_scenes()}
+    assert {"level-640", "tilt18-720", "barrel", "light-fading", "three-crossing",
+            "present-from-frame-0"} <= set(scenes)
+    scene = scenes["present-from-frame-0"]
+    from dataclasses import replace
+
+    scene = replace(scene, people_frames=20, marker=replace(scene.marker, n_frames=10))
+    out = synth.render_scene(scene, str(tmp_path))
+    truth = json.load(open(out["truth"]))
+    assert truth["people"]["frames"][0]["people"]  # the first frame is not empty
+    assert len(read_frames(out["people"])) == 20 and len(read_frames(out["calibration"])) == 10
+    assert truth["calibration"]["n_frames"] == 10
+    assert Camera.from_dict(truth["camera"]).height_m == pytest.approx(1.7)

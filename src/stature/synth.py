@@ -728,3 +728,482 @@ def render_marker_video(path: str, camera: Camera, marker_size_m: float = 0.236,
                    "dictionary": sweep.dictionary, "marker_id": sweep.marker_id, "on_floor": sweep.on_floor},
         "frames": rows,
     }
+
+
+# ---------------------------------------------------------------------------------- people
+
+
+@dataclass(frozen=True)
+class PersonSpec:
+    """A person of standing height ``height_m`` (top of the hair, upright) in the people video.
+
+    ``waypoints`` are ground points relative to the camera: (forward metres along its horizontal
+    view, metres to its right). With ``speed_mps > 0`` the person walks the polyline from
+    ``start_frame`` and is gone once past its end (put the ends outside the view to enter/leave);
+    with speed 0 they stand at the first waypoint (slight sway) from ``start_frame`` to ``end_frame``."""
+
+    height_m: float
+    waypoints: tuple[tuple[float, float], ...]
+    speed_mps: float = 1.3
+    start_frame: int = 0
+    end_frame: int | None = None
+    facing_deg: float = 0.0  # standing: turn away from facing the camera
+    wait_frames: int = 0  # stand at the first waypoint this long before walking
+    stay_at_end: bool = False  # stand at the last waypoint once there (instead of being gone)
+    grey_hair: bool = False
+    bob_m: float = 0.04  # head-top dip at double support (walking)
+    outfit_seed: int | None = None  # None: from the scene seed and the person's index
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One camera's pair of videos: a marker calibration sweep and people, same background."""
+
+    name: str
+    camera: Camera
+    fps: float = 25.0
+    marker: MarkerSweep = MarkerSweep()
+    people: tuple[PersonSpec, ...] = ()
+    people_frames: int = 150
+    look: Look = Look()
+    seed: int = 0
+    crf: int = 20
+    notes: str = ""
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        return self.camera.image_size
+
+
+@dataclass
+class _PersonImage:
+    """One person rendered on the canvas grid: unclipped box, premultiplied colour and coverage."""
+
+    index: int
+    box: tuple[int, int, int, int]  # x0, y0 (canvas, may be outside), w, h
+    pre: np.ndarray  # (h, w, 3)
+    alpha: np.ndarray  # (h, w)
+    top_canvas: np.ndarray  # silhouette extremes along the image 'up' (canvas coords)
+    bottom_canvas: np.ndarray
+    depth: float
+
+
+def _person_world(stage: Stage, spec: PersonSpec, i: int, fps: float):
+    """GaitState of a person at frame i, or None when absent."""
+    from .synth_body import GaitState
+
+    if i < spec.start_frame or (spec.end_frame is not None and i > spec.end_frame):
+        return None
+    fwd, right = stage.forward_right()
+    foot = stage.center[:2]
+    pts = np.array([foot + a * fwd[:2] + b * right[:2] for a, b in spec.waypoints])
+    t = (i - spec.start_frame) / fps
+
+    def standing(p):
+        to_cam = foot - p
+        heading = math.atan2(to_cam[0], to_cam[1]) + math.radians(spec.facing_deg)
+        return GaitState((float(p[0]), float(p[1])), heading, False, 0.0, t)
+
+    if spec.speed_mps <= 0 or len(pts) < 2 or i - spec.start_frame < spec.wait_frames:
+        return standing(pts[0])
+    seg = np.diff(pts, axis=0)
+    lens = np.linalg.norm(seg, axis=1)
+    ends = np.cumsum(lens)
+    s = spec.speed_mps * (t - spec.wait_frames / fps)
+    if s > ends[-1]:
+        return standing(pts[-1]) if spec.stay_at_end else None
+    k = min(int(np.searchsorted(ends, s, side="right")), len(seg) - 1)
+    p = pts[k] + seg[k] * ((s - (ends[k] - lens[k])) / lens[k])
+    heading = math.atan2(seg[k][0], seg[k][1])
+    return GaitState((float(p[0]), float(p[1])), heading, True, float(s), t)
+
+
+def _canvas_to_image(stage: Stage, uv: np.ndarray) -> np.ndarray:
+    """Canvas pixels (N, 2) -> real (distorted) image pixels."""
+    uv = np.asarray(uv, float).reshape(-1, 2)
+    if stage.map_x is None:
+        return uv.copy()
+    K = stage.camera.K
+    xn = (uv - stage.offset - K[:2, 2]) / np.diag(K)[:2]
+    pts = np.c_[xn, np.ones(len(xn))]
+    img, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), K, stage.camera.dist)
+    return img.reshape(-1, 2)
+
+
+def _image_mask_canvas(stage: Stage) -> np.ndarray:
+    """Canvas-sized float mask: 1 where a canvas pixel is seen by the real image."""
+    if getattr(stage, "_in_image", None) is not None:
+        return stage._in_image
+    cw, ch = stage.canvas_size
+    w, h = stage.camera.image_size
+    if stage.map_x is None:
+        mask = np.ones((ch, cw), np.float32)
+    else:
+        ys, xs = np.mgrid[0:ch, 0:cw].astype(float)
+        uv = np.c_[xs.ravel(), ys.ravel()]
+        xc = (uv - stage.offset - stage.camera.K[:2, 2]) / np.diag(stage.camera.K)[:2]
+        ok = (xc ** 2).sum(1) < 0.9 * fold_radius2(stage.camera.dist)
+        p = _canvas_to_image(stage, uv)
+        inside = ok & (p[:, 0] >= -0.5) & (p[:, 0] <= w - 0.5) & (p[:, 1] >= -0.5) & (p[:, 1] <= h - 0.5)
+        mask = inside.reshape(ch, cw).astype(np.float32)
+    stage._in_image = mask
+    return mask
+
+
+def _ellipsoid_bbox(stage: Stage, e) -> tuple[float, float, float, float]:
+    """Exact canvas bounding box (x0, x1, y0, y1) of an ellipsoid's projection, from its dual quadric
+    (lines x = const tangent to the image conic). Assumes the ellipsoid is in front of the camera."""
+    T = np.eye(4)
+    T[:3, :3] = e.A
+    T[:3, 3] = e.center
+    Qd = T @ np.diag([1.0, 1.0, 1.0, -1.0]) @ T.T
+    P = stage.Kc @ np.column_stack([stage.R, stage.t])
+    C = P @ Qd @ P.T
+    out = []
+    for i in (0, 1):  # C[2,2] x^2 - 2 C[i,2] x + C[i,i] = 0
+        disc = math.sqrt(max(C[i, 2] ** 2 - C[2, 2] * C[i, i], 0.0))
+        r = sorted(((C[i, 2] - disc) / C[2, 2], (C[i, 2] + disc) / C[2, 2]))
+        out += r
+    return out[0], out[1], out[2], out[3]
+
+
+def _render_person(stage: Stage, ellipsoids, index: int, up_dir: np.ndarray) -> _PersonImage | None:
+    """Ray-cast one person into an unclipped canvas box (supersampled, box-filtered)."""
+    from .synth_body import raycast
+
+    unit = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    corners = [e.center[None, :] + unit @ e.A.T for e in ellipsoids]
+    uv_all, z_all = stage.project(np.concatenate(corners))
+    if np.any(z_all < 0.2):
+        return None
+    cw, ch = stage.canvas_size
+    x0 = int(np.floor(uv_all[:, 0].min())) - 1
+    y0 = int(np.floor(uv_all[:, 1].min())) - 1
+    x1 = int(np.ceil(uv_all[:, 0].max())) + 2
+    y1 = int(np.ceil(uv_all[:, 1].max())) + 2
+    if x1 <= 0 or y1 <= 0 or x0 >= cw or y0 >= ch:
+        return None
+    bw, bh = x1 - x0, y1 - y0
+    ss = 3 if bh < 90 else 2
+    xs = x0 + (np.arange(bw * ss) + 0.5) / ss - 0.5
+    ys = y0 + (np.arange(bh * ss) + 0.5) / ss - 0.5
+    nx = ((xs - stage.Kc[0, 2]) / stage.Kc[0, 0]).astype(np.float32)[None, :]
+    ny = ((ys - stage.Kc[1, 2]) / stage.Kc[1, 1]).astype(np.float32)[:, None]
+    R = stage.R
+    # world ray = R^T (nx, ny, 1), component j = nx R[0, j] + ny R[1, j] + R[2, j]
+    planes = tuple(np.float32(R[0, j]) * nx + np.float32(R[1, j]) * ny + np.float32(R[2, j]) for j in range(3))
+    boxes = []
+    for e in ellipsoids:
+        ex0, ex1, ey0, ey1 = _ellipsoid_bbox(stage, e)
+        boxes.append((int(np.clip(np.floor((ex0 - x0 + 0.5) * ss) - 1, 0, bw * ss)),
+                      int(np.clip(np.ceil((ex1 - x0 + 0.5) * ss) + 1, 0, bw * ss)),
+                      int(np.clip(np.floor((ey0 - y0 + 0.5) * ss) - 1, 0, bh * ss)),
+                      int(np.clip(np.ceil((ey1 - y0 + 0.5) * ss) + 1, 0, bh * ss))))
+    color, hit = raycast(stage.center, planes, ellipsoids, stage.sun, boxes)
+    if not np.any(hit):
+        return None
+    a_hi = hit.astype(np.float32)
+    pre = cv2.resize(color * a_hi[..., None], (bw, bh), interpolation=cv2.INTER_AREA)
+    alpha = cv2.resize(a_hi, (bw, bh), interpolation=cv2.INTER_AREA)
+    iy, ix = np.nonzero(hit)
+    pts = np.c_[xs[ix], ys[iy]]
+    proj = pts @ up_dir
+    half = 0.5 / ss
+    top = pts[np.argmax(proj)] + up_dir * half
+    bottom = pts[np.argmin(proj)] - up_dir * half
+    depth = float(stage.project(np.mean([e.center for e in ellipsoids], axis=0))[1])
+    return _PersonImage(index, (x0, y0, bw, bh), pre, alpha, top, bottom, depth)
+
+
+def _clip_box(box, shape):
+    """Overlap of an unclipped (x0, y0, w, h) box with a canvas: canvas and local slices, or None."""
+    x0, y0, bw, bh = box
+    h, w = shape[:2]
+    cx0, cy0, cx1, cy1 = max(0, x0), max(0, y0), min(w, x0 + bw), min(h, y0 + bh)
+    if cx1 <= cx0 or cy1 <= cy0:
+        return None
+    return (slice(cy0, cy1), slice(cx0, cx1)), (slice(cy0 - y0, cy1 - y0), slice(cx0 - x0, cx1 - x0))
+
+
+def _composite_people(canvas: np.ndarray, images: list[_PersonImage]) -> None:
+    """Painter's order: far first."""
+    for im in sorted(images, key=lambda m: -m.depth):
+        cut = _clip_box(im.box, canvas.shape)
+        if cut is None:
+            continue
+        (cs, ls) = cut
+        a = im.alpha[ls][..., None]
+        canvas[cs] *= 1 - a
+        canvas[cs] += im.pre[ls]
+
+
+def _visible_alphas(stage: Stage, images: list[_PersonImage]) -> dict[int, np.ndarray]:
+    """Per person, canvas-sized coverage that survives occlusion by nearer people (painter's)."""
+    cw, ch = stage.canvas_size
+    order = sorted(images, key=lambda m: -m.depth)
+    out = {}
+    for k, im in enumerate(order):
+        full = np.zeros((ch, cw), np.float32)
+        cut = _clip_box(im.box, full.shape)
+        if cut is not None:
+            full[cut[0]] = im.alpha[cut[1]]
+            for nearer in order[k + 1:]:
+                c2 = _clip_box(nearer.box, full.shape)
+                if c2 is not None:
+                    full[c2[0]] *= 1 - nearer.alpha[c2[1]]
+        out[im.index] = full
+    return out
+
+
+def _person_truth(stage: Stage, spec: PersonSpec, idx: int, state, ellipsoids, image: _PersonImage | None,
+                  visible: np.ndarray | None) -> dict:
+    from .synth_body import head_top
+
+    top3 = head_top(ellipsoids)
+    sole3 = np.array([top3[0], top3[1], 0.0])
+    px = true_pixels(stage, np.stack([top3, sole3]))
+    fwd, _ = stage.forward_right()
+    row = {
+        "id": idx,
+        "standing_height_m": spec.height_m,
+        "height_m": float(top3[2]),
+        "walking": bool(state.walking),
+        "head_top_world": top3.tolist(),
+        "sole_world": sole3.tolist(),
+        "ground_distance_m": float((sole3[:2] - stage.center[:2]) @ fwd[:2]),
+        "head_top_px": _px_or_none(px[0]),
+        "sole_px": _px_or_none(px[1]),
+        "feet_world": [e.center.tolist() for e in ellipsoids if e.part == "shoe"],
+    }
+    if image is None:
+        row.update(silhouette_top_px=None, silhouette_bottom_px=None, box_px=None, in_frame_fraction=0.0,
+                   visible_fraction=0.0, occluded_fraction=0.0, occluded=False, cut_by_edge=True)
+        return row
+    tb = _canvas_to_image(stage, np.stack([image.top_canvas, image.bottom_canvas]))
+    full_area = float(image.alpha.sum())
+    mask = _image_mask_canvas(stage)
+    cut = _clip_box(image.box, mask.shape)
+    in_img = float((image.alpha[cut[1]] * mask[cut[0]]).sum()) if cut is not None else 0.0
+    vis_canvas = visible * mask
+    vis_area = float(vis_canvas.sum())
+    vis_img = stage.to_image(vis_canvas) if stage.map_x is not None else vis_canvas
+    ys, xs = np.nonzero(vis_img >= 0.5)
+    row.update(
+        silhouette_top_px=[float(tb[0, 0]), float(tb[0, 1])],
+        silhouette_bottom_px=[float(tb[1, 0]), float(tb[1, 1])],
+        box_px=[int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max())] if len(xs) else None,
+        in_frame_fraction=in_img / full_area,
+        visible_fraction=vis_area / full_area,
+        occluded_fraction=max(0.0, 1 - vis_area / in_img) if in_img > 0 else 0.0,
+    )
+    row["occluded"] = row["occluded_fraction"] > 0.02
+    row["cut_by_edge"] = row["in_frame_fraction"] < 0.995
+    return row
+
+
+def _px_or_none(p):
+    return None if np.any(np.isnan(p)) else [float(p[0]), float(p[1])]
+
+
+def _up_direction_canvas(stage: Stage, ground_xy) -> np.ndarray:
+    g = np.array([ground_xy[0], ground_xy[1], 0.0])
+    uv, _ = stage.project(np.stack([g, g + [0, 0, 1.0]]))
+    v = uv[1] - uv[0]
+    return v / (np.linalg.norm(v) + 1e-12)
+
+
+def render_people_frames(stage: Stage, scene: Scene):
+    """Yield ``(frame_bgr_uint8, truth_row)`` for each frame of the scene's people video."""
+    from .synth_body import body_ellipsoids, random_outfit
+
+    outfits = []
+    for k, spec in enumerate(scene.people):
+        seed = spec.outfit_seed if spec.outfit_seed is not None else scene.seed * 1000 + k
+        outfits.append(random_outfit(np.random.default_rng(seed), grey_hair=spec.grey_hair))
+    photo = Photometry(stage.look, scene.people_frames, stage.camera.image_size, scene.seed + 17)
+    for i in range(scene.people_frames):
+        canvas = stage.background.copy()
+        states, bodies, images = {}, {}, []
+        for k, spec in enumerate(scene.people):
+            state = _person_world(stage, spec, i, scene.fps)
+            if state is None:
+                continue
+            body = body_ellipsoids(spec.height_m, outfits[k], state, bob_m=spec.bob_m)
+            states[k], bodies[k] = state, body
+            feet = [e.center for e in body if e.part == "shoe"]
+            mid = np.mean(feet, axis=0)[:2]
+            _soft_shadow(canvas, stage, mid, (0.16 * spec.height_m, 0.11 * spec.height_m), 0.28,
+                         axis=np.r_[np.cross([0, 0, 1.0], [math.sin(state.heading), math.cos(state.heading), 0])[:2], 0])
+            im = _render_person(stage, body, k, _up_direction_canvas(stage, state.position))
+            if im is not None:
+                images.append(im)
+        _composite_people(canvas, images)
+        visible = _visible_alphas(stage, images)
+        by_index = {im.index: im for im in images}
+        people = [_person_truth(stage, scene.people[k], k, states[k], bodies[k], by_index.get(k), visible.get(k))
+                  for k in states]
+        light = photo.light(i)
+        if light != 1.0:
+            canvas *= light
+        yield photo.finish(stage.to_image(canvas), i), {"frame": i, "light": light, "people": people}
+
+
+def render_people_video(path: str, scene: Scene) -> dict:
+    """Render the scene's people video to ``path`` (H.264). Returns the truth::
+
+        {"kind": "people", "scene", "image_size", "fps", "n_frames", "camera": Camera.to_dict(),
+         "people": [{"id", "standing_height_m", "grey_hair", "walking"}],
+         "frames": [{"frame", "light", "people": [{
+             "id", "standing_height_m", "height_m" (head top above the ground now), "walking",
+             "head_top_world", "sole_world" (ground point under the head top), "ground_distance_m",
+             "head_top_px", "sole_px" (Camera.project of those two points),
+             "silhouette_top_px", "silhouette_bottom_px" (extremes of the rendered silhouette along
+                 the image direction of the vertical, sub-pixel, occlusion ignored),
+             "box_px" [x0, y0, x1, y1] inclusive pixel indices of visible coverage >= 0.5 | None,
+             "in_frame_fraction", "visible_fraction", "occluded_fraction", "occluded", "cut_by_edge",
+             "feet_world" (shoe centres)}]}]}
+
+    A person absent in a frame (not yet entered, or gone) has no entry in that frame."""
+    stage = build_stage(scene.camera, scene.look)
+    rows = []
+    with VideoWriter(path, scene.camera.image_size, scene.fps, crf=scene.crf) as vw:
+        for image, row in render_people_frames(stage, scene):
+            vw.write(image)
+            rows.append(row)
+    return {
+        "kind": "people",
+        "scene": scene.name,
+        "image_size": list(scene.camera.image_size),
+        "fps": scene.fps,
+        "n_frames": scene.people_frames,
+        "camera": scene.camera.to_dict(),
+        "people": [{"id": k, "standing_height_m": p.height_m, "grey_hair": p.grey_hair,
+                    "walking": p.speed_mps > 0} for k, p in enumerate(scene.people)],
+        "frames": rows,
+    }
+
+
+# ---------------------------------------------------------------------------------- scenes
+
+
+def visible_half_width_m(camera: Camera, forward_m: float) -> tuple[float, float]:
+    """Lateral extent (left, right; metres to the camera's right) of the ground seen at a forward
+    distance, along the image row where the ground point straight ahead appears."""
+    stage_like = Stage(camera, Look(), camera.image_size, np.zeros(2), camera.K, camera.R, camera.tvec, None, None)
+    fwd, right = stage_like.forward_right()
+    foot = stage_like.center[:2]
+    g = np.r_[foot + forward_m * fwd[:2], 0.0]
+    row = camera.project(g[None])[0, 1]
+    w = camera.image_size[0]
+    pts = camera.ground_points(np.array([[0.0, row], [w - 1.0, row]]))
+    lat = (pts[:, :2] - foot) @ right[:2]
+    return float(lat[0]), float(lat[1])
+
+
+def crossing(camera: Camera, height_m: float, forward_m: float, left_to_right: bool = True, *,
+             margin_m: float = 0.8, drift_m: float = 0.0, **kw) -> PersonSpec:
+    """A person walking across the whole view at a forward distance, entering and leaving it;
+    ``drift_m`` changes the distance from start to end (a diagonal walk)."""
+    lo, hi = visible_half_width_m(camera, forward_m)
+    a, b = (lo - margin_m, hi + margin_m) if left_to_right else (hi + margin_m, lo - margin_m)
+    return PersonSpec(height_m, ((forward_m - drift_m / 2, a), (forward_m + drift_m / 2, b)), **kw)
+
+
+def standard_scenes() -> list[Scene]:
+    """The catalogue of scenes for tests, the demo and the benchmarks (short videos)."""
+    P = PersonSpec
+    out = []
+
+    cam = Camera.from_pose((640, 480), 600, 1.6, 0.0)
+    out.append(Scene("level-640", cam, people=(
+        crossing(cam, 1.78, 5.5, start_frame=5),
+        P(1.64, ((7.0, 4.5), (7.0, 1.0)), speed_mps=1.1, start_frame=20, stay_at_end=True),
+    ), people_frames=170, look=Look(ground="grass", seed=1), seed=1, notes="level camera, walker + walk-in-and-stand"))
+
+    cam = Camera.from_pose((640, 480), 560, 2.2, 10.0)
+    out.append(Scene("tilt10-640", cam, people=(
+        P(1.70, ((5.0, -4.5), (5.0, -0.5)), speed_mps=1.2, stay_at_end=True, start_frame=0),
+        crossing(cam, 1.92, 7.5, left_to_right=False, start_frame=30),
+    ), people_frames=170, look=Look(ground="pavers", seed=2), seed=2, notes="tilted 10 deg"))
+
+    cam = Camera.from_pose((1280, 720), 1000, 2.8, 18.0)
+    out.append(Scene("tilt18-720", cam, people=(
+        crossing(cam, 1.58, 6.0, start_frame=0),
+        P(1.86, ((11.0, -3.0), (5.0, 0.8), (5.0, 6.0)), speed_mps=1.35, start_frame=10),
+    ), people_frames=180, look=Look(ground="asphalt", seed=3), seed=3, notes="1280x720, tilted 18 deg, diagonal walker"))
+
+    cam = Camera.from_pose((640, 480), 620, 1.0, 3.0)
+    out.append(Scene("low-cam-1.0", cam, people=(
+        crossing(cam, 1.98, 6.0, start_frame=0),
+        P(1.61, ((4.5, 0.9),), speed_mps=0, start_frame=0, facing_deg=-20),
+    ), people_frames=150, look=Look(ground="grass", seed=4), seed=4, notes="camera 1.0 m high"))
+
+    cam = Camera.from_pose((1280, 720), 950, 3.2, 15.0)
+    out.append(Scene("high-cam-3.2", cam, people=(
+        crossing(cam, 1.72, 7.0, drift_m=-2.5, start_frame=0),
+        P(1.66, ((6.0, -1.5),), speed_mps=0, grey_hair=True, facing_deg=25),
+    ), people_frames=170, look=Look(ground="pavers", seed=5), seed=5, notes="camera 3.2 m, tilted 15 deg"))
+
+    cam = Camera.from_pose((640, 480), 600, 1.8, 8.0, roll_deg=5.0)
+    out.append(Scene("rolled-5", cam, people=(
+        crossing(cam, 1.81, 6.0, left_to_right=False, start_frame=0),
+        P(1.69, ((4.5, 1.4),), speed_mps=0),
+    ), people_frames=150, look=Look(ground="asphalt", seed=6), seed=6, notes="rolled 5 deg"))
+
+    cam = Camera.from_pose((640, 480), 600, 1.7, 6.0, dist=(-0.25, 0.04, 0.0, 0.0, 0.0))
+    out.append(Scene("barrel", cam, people=(
+        crossing(cam, 1.76, 5.0, start_frame=0),
+        P(1.60, ((6.5, -1.8),), speed_mps=0, grey_hair=True),
+    ), people_frames=150, look=Look(ground="pavers", seed=7), seed=7, notes="barrel distortion k1=-0.25"))
+
+    cam = Camera.from_pose((640, 480), 600, 2.0, 8.0)
+    out.append(Scene("light-fading", cam, people=(
+        crossing(cam, 1.84, 5.5, start_frame=0),
+        P(1.67, ((7.5, 4.0), (7.5, -4.5)), speed_mps=1.0, start_frame=40),
+    ), people_frames=180, look=Look(ground="asphalt", light_start=1.0, light_end=0.45, seed=8), seed=8,
+        notes="global illumination fades to 45%"))
+
+    cam = Camera.from_pose((640, 480), 600, 1.9, 9.0)
+    out.append(Scene("two-crossing", cam, people=(
+        crossing(cam, 1.62, 5.0, start_frame=0),
+        crossing(cam, 1.90, 6.5, left_to_right=False, start_frame=8),
+    ), people_frames=170, look=Look(ground="grass", seed=9), seed=9, notes="two walkers cross (occlusion)"))
+
+    cam = Camera.from_pose((1280, 720), 1000, 2.4, 12.0)
+    out.append(Scene("three-crossing", cam, people=(
+        crossing(cam, 1.60, 5.0, start_frame=0, speed_mps=1.2),
+        crossing(cam, 1.76, 6.2, left_to_right=False, start_frame=0, speed_mps=1.4),
+        crossing(cam, 1.95, 7.5, start_frame=15, speed_mps=1.1),
+    ), people_frames=200, look=Look(ground="pavers", seed=10), seed=10, notes="three walkers cross"))
+
+    cam = Camera.from_pose((640, 480), 600, 1.7, 6.0)
+    lo, hi = visible_half_width_m(cam, 5.0)
+    out.append(Scene("present-from-frame-0", cam, people=(
+        P(1.74, ((5.0, 0.3), (5.0, hi + 0.8)), speed_mps=1.2, wait_frames=60),
+        P(1.68, ((6.5, lo + 1.2), (6.5, lo - 0.8)), speed_mps=1.0, start_frame=0),
+    ), people_frames=160, look=Look(ground="grass", seed=11), seed=11,
+        notes="a person stands in view from frame 0, then walks out; another leaves the view"))
+    return out
+
+
+def render_scene(scene: Scene, folder: str) -> dict:
+    """Write ``calibration.mp4``, ``people.mp4`` and ``truth.json`` for a scene into ``folder``.
+
+    Returns ``{"calibration": path, "people": path, "truth": path, "truth_data": dict}`` with
+    truth = ``{"scene", "notes", "image_size", "fps", "camera", "calibration": marker truth,
+    "people": people truth}`` (see :func:`render_marker_video`, :func:`render_people_video`)."""
+    import os
+
+    from .files import write_json_atomic
+
+    os.makedirs(folder, exist_ok=True)
+    cal = os.path.join(folder, "calibration.mp4")
+    ppl = os.path.join(folder, "people.mp4")
+    marker_truth = render_marker_video(cal, scene.camera, fps=scene.fps, seed=scene.seed, crf=scene.crf,
+                                       look=scene.look, sweep=scene.marker)
+    people_truth = render_people_video(ppl, scene)
+    truth = {"scene": scene.name, "notes": scene.notes, "image_size": list(scene.image_size), "fps": scene.fps,
+             "camera": scene.camera.to_dict(), "calibration": marker_truth, "people": people_truth}
+    path = os.path.join(folder, "truth.json")
+    write_json_atomic(path, truth)
+    return {"calibration": cal, "people": ppl, "truth": path, "truth_data": truth}
