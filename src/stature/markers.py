@@ -20,6 +20,8 @@ from scipy.optimize import least_squares
 from scipy.special import ndtr
 
 BAND_IN, BAND_OUT = 0.6, 0.8  # the band fitted across a side, in cells (inside, outside)
+RECENTRE_CELLS = 0.25  # refit around the new corners when they moved more than this
+PIXEL_NOISE, CONTRAST_SPREAD = 2.0, 0.05  # grey levels; relative spread of the sides' contrasts
 
 COMMON_DICTIONARIES = (
     "DICT_4X4_50", "DICT_5X5_50", "DICT_6X6_50", "DICT_7X7_50", "DICT_4X4_1000", "DICT_5X5_1000",
@@ -48,6 +50,7 @@ def make_detector(name: str) -> cv2.aruco.ArucoDetector:
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
     params.cornerRefinementWinSize = 3
     params.minMarkerPerimeterRate = 0.01  # small markers far away
+    params.minDistanceToBorder = 0  # report markers touching the frame's edge; callers judge them
     return cv2.aruco.ArucoDetector(get_dictionary(name), params)
 
 
@@ -101,8 +104,23 @@ class EdgeFit:
     n: int  # pixels used
 
 
-def _fit_side(gray: np.ndarray, p0: np.ndarray, p1: np.ndarray, centre: np.ndarray, cell: float) -> EdgeFit | None:
-    """Fit a blurred straight step to the pixels across side p0 -> p1 of the dark square."""
+@dataclass
+class _Band:
+    """The pixels across one side p0 -> p1: across-coordinate ``s`` (outward positive), along ``a``
+    (-0.5 .. 0.5), grey values, and the side's frame."""
+
+    p0: np.ndarray
+    t: np.ndarray  # along the side
+    n: np.ndarray  # outward normal
+    length: float
+    s: np.ndarray
+    a: np.ndarray
+    val: np.ndarray
+    wide: float  # a pixel's square spans a box of this width across the side ...
+    narrow: float  # ... convolved with one of this width
+
+
+def _side_band(gray: np.ndarray, p0: np.ndarray, p1: np.ndarray, centre: np.ndarray, cell: float) -> _Band | None:
     length = float(np.linalg.norm(p1 - p0))
     if length < 4:
         return None
@@ -124,35 +142,89 @@ def _fit_side(gray: np.ndarray, p0: np.ndarray, p1: np.ndarray, centre: np.ndarr
     a = (P - p0) @ t
     s = (P - p0) @ n
     use = (a >= end_gap) & (a <= length - end_gap) & (s >= -w_in) & (s <= w_out)
-    if use.sum() < 12:
+    if use.sum() < 6:
         return None
-    a, s = a[use] / length - 0.5, s[use]
     val = gray[yy.ravel()[use], xx.ravel()[use]].astype(float)
-    dark, bright = np.percentile(val, 10), np.percentile(val, 90)
+    return _Band(p0, t, n, length, s[use], a[use] / length - 0.5, val,
+                 max(abs(n[0]), abs(n[1])), min(abs(n[0]), abs(n[1])))
+
+
+def _step(band: _Band, d0: float, d1: float, log_sig: float, derivatives: bool = False):
+    """0..1 pixel-integrated blurred step across the band's side at offset d0 + d1 * a; with
+    ``derivatives`` also d/dx (x = s - offset) and d/dlog(sigma)."""
+    sig2 = np.exp(2 * log_sig)
+    sp = np.sqrt(sig2 + band.narrow ** 2 / 12.0 + 1e-4)
+    x = band.s - d0 - d1 * band.a
+    w = band.wide
+    u1, u2 = (x + w / 2) / sp, (x - w / 2) / sp
+    F = (sp / w) * (_int_ndtr(u1) - _int_ndtr(u2))
+    if not derivatives:
+        return F
+    dF_dx = (ndtr(u1) - ndtr(u2)) / w
+    dF_dlogsig = (np.exp(-0.5 * u1 * u1) - np.exp(-0.5 * u2 * u2)) / (np.sqrt(2 * np.pi) * w) * sig2 / sp
+    return F, dF_dx, dF_dlogsig
+
+
+def _fit_sides(gray: np.ndarray, quad: np.ndarray, cells: int) -> list[EdgeFit] | None:
+    """Fit the four sides at once: a blurred straight step per side (offset, tilt, blur, contrast)
+    from one shared black level (a side alone cannot tell its levels from its blur when the edge is
+    sharp and the black border only two or three pixels wide; the white around the marker may
+    differ per side, e.g. where the board ends close below it)."""
+    centre = quad.mean(axis=0)
+    bands = []
+    for k in range(4):
+        cell = _cell_across(quad, k, cells)
+        band = _side_band(gray, quad[k], quad[(k + 1) % 4], centre, cell)
+        if band is None:
+            return None
+        bands.append((band, cell))
+    allv = np.concatenate([b.val for b, _ in bands])
+    dark, bright = np.percentile(allv, 5), np.percentile(allv, 95)
     if bright - dark < 8:
         return None
 
-    # a pixel integrates the blurred step over its square: across the edge that square spreads over
-    # a box of width `wide` (exact) convolved with one of width `narrow` (taken as Gaussian)
-    wide, narrow = max(abs(n[0]), abs(n[1])), min(abs(n[0]), abs(n[1]))
+    def resid(q):
+        lo, contrast = q[0], q[1::4]
+        # the white around the marker is much the same on all sides: a soft tie of the contrasts
+        tie = (contrast - contrast.mean()) * (PIXEL_NOISE / (CONTRAST_SPREAD * max(contrast.mean(), 1.0)))
+        return np.concatenate([lo + q[1 + 4 * k] * _step(b, *q[2 + 4 * k: 5 + 4 * k]) - b.val
+                               for k, (b, _) in enumerate(bands)] + [tie])
 
-    def model(q):
-        d0, d1, log_sig, lo, c = q
-        sp = np.sqrt(np.exp(2 * log_sig) + narrow * narrow / 12.0 + 1e-4)
-        x = s - d0 - d1 * a
-        return lo + c * (sp / wide) * (_int_ndtr((x + wide / 2) / sp) - _int_ndtr((x - wide / 2) / sp))
+    sizes = [len(b.val) for b, _ in bands]
+    rows = np.cumsum([0] + sizes)
 
-    sol = least_squares(lambda q: model(q) - val, [0.0, 0.0, np.log(0.5), dark, bright - dark], method="lm")
-    d0, d1, log_sig, lo, c = sol.x
-    sig = float(np.exp(log_sig))
-    if not (sol.success and c > 8 and sig < max(2.5, 0.6 * cell) and abs(d0) < 0.6 * cell and abs(d1) < 0.6 * cell):
+    def jac(q):
+        J = np.zeros((rows[-1] + 4, q.size))
+        J[: rows[-1], 0] = 1.0
+        for k, (b, _) in enumerate(bands):
+            c = q[1 + 4 * k]
+            F, dx, dls = _step(b, *q[2 + 4 * k: 5 + 4 * k], derivatives=True)
+            r = slice(rows[k], rows[k + 1])
+            J[r, 1 + 4 * k] = F
+            J[r, 2 + 4 * k] = -c * dx
+            J[r, 3 + 4 * k] = -c * dx * b.a
+            J[r, 4 + 4 * k] = c * dls
+        kappa = PIXEL_NOISE / (CONTRAST_SPREAD * max(q[1::4].mean(), 1.0))
+        J[rows[-1]:, 1::4] = kappa * (np.eye(4) - 0.25)
+        return J
+
+    start = np.r_[dark, np.tile([bright - dark, 0.0, 0.0, np.log(0.5)], 4)]
+    sol = least_squares(resid, start, jac=jac, method="lm")
+    if not (sol.success and np.all(sol.x[1::4] > 8)):
         return None
-    # the line v = d0 + d1 (u / L - 0.5) in the side's (u along, v across) coordinates, as N . p = k
-    N = n - (d1 / length) * t
-    k = N @ p0 + d0 - d1 / 2
-    norm = float(np.linalg.norm(N))
-    rms = float(np.sqrt(np.mean(sol.fun ** 2)))
-    return EdgeFit(N / norm, float(k / norm), sig, float(c), rms, int(len(val)))
+    rms = float(np.sqrt(np.mean(sol.fun[:-4] ** 2)))
+    fits = []
+    for k, (b, cell) in enumerate(bands):
+        d0, d1, log_sig = sol.x[2 + 4 * k: 5 + 4 * k]
+        sig = float(np.exp(log_sig))
+        if not (sig < max(2.5, 0.6 * cell) and abs(d0) + abs(d1) / 2 < cell):
+            return None
+        # the line v = d0 + d1 (u / L - 0.5) in the side's (u along, v across) coordinates, as N . p = k
+        N = b.n - (d1 / b.length) * b.t
+        off = N @ b.p0 + d0 - d1 / 2
+        norm = float(np.linalg.norm(N))
+        fits.append(EdgeFit(N / norm, float(off / norm), sig, float(sol.x[1 + 4 * k]), rms, int(len(b.val))))
+    return fits
 
 
 def _cell_across(quad: np.ndarray, k: int, cells: int) -> float:
@@ -174,25 +246,28 @@ def _intersect(e1: EdgeFit, e2: EdgeFit) -> np.ndarray:
     return np.linalg.solve(A, np.array([e1.offset, e2.offset]))
 
 
-def refine_corners(gray: np.ndarray, corners: np.ndarray, cells: int = 6, iterations: int = 1):
+def refine_corners(gray: np.ndarray, corners: np.ndarray, cells: int = 6, max_rounds: int = 3):
     """Corners (TL, TR, BR, BL) from straight lines fitted to the four sides' edge pixels.
 
-    Returns ``(corners, edges)``: ``edges`` lists the four :class:`EdgeFit` (top, right, bottom,
-    left), or is None when a side could not be fitted (then the input corners come back)."""
+    The bands of pixels are laid around the given corners; when a fitted line ends up far from
+    its band's middle (start corners off by a pixel or more), the fit is redone around the new
+    corners. Returns ``(corners, edges)``: ``edges`` lists the four :class:`EdgeFit` (top, right,
+    bottom, left), or is None when the sides could not be fitted (then the input corners come back)."""
     g = gray if gray.ndim == 2 else cv2.cvtColor(gray, cv2.COLOR_BGR2GRAY)
-    current = np.asarray(corners, float).reshape(4, 2)
-    edges = None
-    for _ in range(iterations):
-        centre = current.mean(axis=0)
-        fits = [_fit_side(g, current[k], current[(k + 1) % 4], centre, _cell_across(current, k, cells))
-                for k in range(4)]
-        if any(f is None for f in fits):
-            return np.asarray(corners, float).reshape(4, 2), None
+    start = np.asarray(corners, float).reshape(4, 2)
+    current = start
+    for _ in range(max_rounds):
+        fits = _fit_sides(g, current, cells)
+        if fits is None:
+            return start, None
         new = np.array([_intersect(fits[(k - 1) % 4], fits[k]) for k in range(4)])
-        if not np.all(np.isfinite(new)) or np.abs(new - current).max() > 2.0:
-            return np.asarray(corners, float).reshape(4, 2), None
-        current, edges = new, fits
-    return current, edges
+        if not np.all(np.isfinite(new)) or np.abs(new - start).max() > 2.5:
+            return start, None
+        moved = np.abs(new - current).max() / max(min(_cell_across(current, k, cells) for k in range(4)), 1e-9)
+        current = new
+        if moved < RECENTRE_CELLS:
+            return current, fits
+    return start, None
 
 
 # ---------------------------------------------------------------------------------- dictionaries

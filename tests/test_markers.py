@@ -1,0 +1,117 @@
+"""Marker detection and the unbiased corner locator, on rendered H.264 video with exact truth."""
+
+import cv2
+import numpy as np
+import pytest
+
+from _calib_media import SIZE_M, media, true_corners  # noqa: F401  (media is a fixture)
+from stature import markers
+
+
+def _outward(err: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Component of each corner error along the outward diagonal (negative = inside the marker)."""
+    out = truth - truth.mean(axis=0)
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    return np.einsum("ij,ij->i", err, out)
+
+
+def _errors(path, truth, refine: bool):
+    det = markers.make_detector("DICT_4X4_50")
+    cells = markers.cells_across("DICT_4X4_50")
+    rows = true_corners(truth)
+    cap = cv2.VideoCapture(str(path))
+    outward, err, height_rel, failed, index = [], [], [], 0, 0
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        found = markers.detect(gray, det, 1)
+        if index in rows and found:
+            c = found[0][1]
+            if refine:
+                c, edges = markers.refine_corners(gray, c, cells)
+                failed += edges is None
+            t = rows[index]
+            outward.append(_outward(c - t, t))
+            err.append(np.linalg.norm(c - t, axis=1))
+            height_rel.append(markers.height_px(c) / markers.height_px(t) - 1)
+        index += 1
+    return np.array(outward), np.array(err), np.array(height_rel), failed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene,height_tol", [("tilt10", 0.003), ("tilt18", 0.006)])
+def test_refined_corners_carry_no_inward_bias(media, scene, height_tol):
+    """tilt18 has barrel distortion, which the renderer applies by a bilinear remap of an ideal
+    image: that alone leaves ~0.3 % height scatter and bias on noise-free frames, hence the looser
+    height tolerance there."""
+    path, truth, _ = media.scene(scene)
+    out0, err0, h0, _ = _errors(path, truth, refine=False)
+    out1, err1, h1, failed = _errors(path, truth, refine=True)
+    assert len(out1) >= 50 and failed <= 2
+    # OpenCV's sub-pixel corners sit inside the marker: markers look 2-3 % small
+    assert out0.mean() < -0.25 and h0.mean() < -0.015
+    # the edge-line fit removes that bias and most of the scatter
+    assert abs(out1.mean()) < 0.05, out1.mean()
+    assert np.sqrt(np.mean(err1 ** 2)) < 0.15 < np.sqrt(np.mean(err0 ** 2))
+    assert abs(h1.mean()) < height_tol and h1.std() < 2 * height_tol
+
+
+def _marker_image(size_px: float, angle_deg: float, ss: int = 16, shape=(64, 64), blur: float = 0.0):
+    """A DICT_4X4_50 id 1 marker on white, area-sampled (ss x ss per pixel): image and true corners."""
+    cells = (cv2.aruco.generateImageMarker(markers.get_dictionary("DICT_4X4_50"), 1, 6, borderBits=1) > 127)
+    h, w = shape
+    c0 = np.array([w / 2 - 0.37, h / 2 + 0.21])
+    a = np.radians(angle_deg)
+    R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    ys, xs = np.meshgrid((np.arange(h * ss) + 0.5) / ss - 0.5, (np.arange(w * ss) + 0.5) / ss - 0.5, indexing="ij")
+    P = np.c_[xs.ravel(), ys.ravel()]  # sub-pixel centres; pixel (i, j) covers [i-0.5, i+0.5]
+    local = (P - c0) @ R / size_px + 0.5  # marker coordinates 0..1 (x right, y down)
+    col, row = np.floor(local[:, 0] * 6).astype(int), np.floor(local[:, 1] * 6).astype(int)
+    inside = (col >= 0) & (col < 6) & (row >= 0) & (row < 6)
+    white = np.ones(len(P), bool)
+    white[inside] = cells[row[inside], col[inside]]
+    img = (30 + 200 * white.reshape(h, ss, w, ss).mean(axis=(1, 3))).astype(np.float32)
+    if blur:
+        img = cv2.GaussianBlur(img, (0, 0), blur)
+    corners = c0 + (np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float) - 0.5) * size_px @ R.T
+    return np.clip(img + 0.5, 0, 255).astype(np.uint8), corners
+
+
+@pytest.mark.parametrize("size_px,angle,blur", [(13.0, 0.0, 0.0), (17.3, 7.0, 0.0), (24.6, 31.0, 0.8),
+                                                (30.0, -12.0, 1.2)])
+def test_corners_exact_on_area_sampled_markers(size_px, angle, blur):
+    img, truth = _marker_image(size_px, angle, blur=blur)
+    found = markers.detect(img, markers.make_detector("DICT_4X4_50"))
+    assert [i for i, _ in found] == [1]
+    refined, edges = markers.refine_corners(img, found[0][1], 6)
+    assert edges is not None
+    truth = markers.order_corners(truth)
+    assert np.abs(refined - truth).max() < 0.05, np.abs(refined - truth).max()
+    assert abs(markers.height_px(refined) / markers.height_px(truth) - 1) < 0.002
+
+
+def test_order_corners_starts_top_left_whatever_the_print_rotation():
+    quad = np.array([[10.0, 10], [30, 11], [29, 31], [9, 30]])  # TL, TR, BR, BL (clockwise on screen)
+    for k in range(4):
+        np.testing.assert_array_equal(markers.order_corners(np.roll(quad, k, axis=0)), quad)
+
+
+def test_marker_measures_and_edges():
+    quad = np.array([[10.0, 10], [30, 12], [30, 32], [10, 30]])
+    assert markers.height_px(quad) == pytest.approx(20.0)
+    assert markers.lower_edge_y(quad) == pytest.approx(31.0)
+    assert markers.wholly_inside(quad, (40, 40))
+    assert not markers.wholly_inside(quad, (31, 40))
+    assert markers.cells_across("DICT_4X4_50") == 6 and markers.cells_across("DICT_6X6_250") == 8
+    with pytest.raises(ValueError, match="unknown ArUco dictionary"):
+        markers.get_dictionary("DICT_9X9_1")
+
+
+def test_detection_is_restricted_to_dictionary_and_id():
+    img, _ = _marker_image(24.0, 5.0)
+    assert markers.detect(img, markers.make_detector("DICT_4X4_50"), marker_id=2) == []
+    assert markers.detect(img, markers.make_detector("DICT_6X6_250")) == []
+    found = markers.scan_dictionaries([img])
+    assert found.get("DICT_4X4_50") == [1] and "DICT_6X6_50" not in found
