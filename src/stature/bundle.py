@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.stats import chi2
 
 from .camera import Camera, rotation_from_angles
 
@@ -260,12 +259,22 @@ def _fit(model: _Model, starts, corners):
 
 
 def _covariance(sol, n_free_globals: int) -> tuple[np.ndarray, float]:
+    """Covariance of the global parameters, ``sigma^2 (J^T J)^-1`` restricted to them, by the Schur
+    complement of the per-frame 3x3 blocks (small batched algebra: fast, and no big BLAS calls)."""
     J = np.asarray(sol.jac)
+    G = n_free_globals
+    n = (J.shape[1] - G) // 3
     dof = max(1, J.shape[0] - J.shape[1])
     s2 = 2.0 * sol.cost / dof
-    JTJ = J.T @ J
-    cov = np.linalg.pinv(JTJ, rcond=1e-12) * s2
-    return cov[:n_free_globals, :n_free_globals], float(np.sqrt(s2))
+    Jg = J[:, :G].reshape(n, 8, G)
+    Jf = np.stack([J[8 * i: 8 * i + 8, G + 3 * i: G + 3 * i + 3] for i in range(n)])  # (n, 8, 3)
+    U = np.einsum("nrg,nrh->gh", Jg, Jg)
+    W = np.einsum("nrg,nrk->ngk", Jg, Jf)
+    V = np.einsum("nrk,nrl->nkl", Jf, Jf)
+    V_inv = np.linalg.pinv(V, rcond=1e-12)
+    S = U - np.einsum("ngk,nkl,nhl->gh", W, V_inv, W)
+    cov = np.linalg.pinv(S, rcond=1e-12) * s2
+    return cov, float(np.sqrt(s2))
 
 
 def _extend(model: _Model, x: np.ndarray, extra: tuple[str, ...], values: dict) -> tuple[_Model, np.ndarray]:
@@ -329,7 +338,7 @@ def solve_camera(corners, image_size, size_m: float, margin_m: float = 0.0, on_f
         cov_pp, sig_pp = _covariance(sol_pp, len(bigger.free))
         s_cx, s_cy = np.sqrt(np.diag(cov_pp))[[bigger.free.index("cx_px"), bigger.free.index("cy_px")]]
         sigma2 = 2 * sol_pp.cost / max(1, sol_pp.fun.size - sol_pp.x.size)
-        significant = 2 * (sol.cost - sol_pp.cost) / sigma2 > chi2.ppf(0.999, 2)
+        significant = 2 * (sol.cost - sol_pp.cost) / sigma2 > -2 * np.log(0.001)  # chi-square, 2 dof, p = 0.001
         well_determined = max(s_cx, s_cy) < 0.02 * max(w, h)
         if principal_point == "free" or (significant and well_determined):
             model, sol, pp_freed = bigger, sol_pp, True

@@ -291,7 +291,7 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
         raise UserError("the marker size must be > 0 and its margin >= 0 (metres)")
     if marker.on_floor and marker.margin_m:
         marker = MarkerSpec(marker.size_m, 0.0, marker.dictionary, marker.marker_id, True)
-    K_dist = _intrinsics_tuple(intrinsics)
+    K_dist = parse_intrinsics(intrinsics)
     video = VideoSource(video_path)
     w, h = video.info.size
     if K_dist is not None and K_dist[2] is not None and tuple(K_dist[2]) != (w, h):
@@ -362,7 +362,7 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
     )
 
 
-def _intrinsics_tuple(intrinsics):
+def parse_intrinsics(intrinsics):
     """(K, dist, image_size or None) from a (K, dist) pair or a {"K", "dist", "image_size"} dict."""
     if intrinsics is None:
         return None

@@ -22,6 +22,7 @@ from scipy.special import ndtr
 BAND_IN, BAND_OUT = 0.6, 0.8  # the band fitted across a side, in cells (inside, outside)
 RECENTRE_CELLS = 0.25  # refit around the new corners when they moved more than this
 PIXEL_NOISE, CONTRAST_SPREAD = 2.0, 0.05  # grey levels; relative spread of the sides' contrasts
+LOG_BLUR0, BLUR_PULL = float(np.log(0.5)), 0.3  # edge blur prior: 0.5 px, weak (grey levels per log unit)
 
 COMMON_DICTIONARIES = (
     "DICT_4X4_50", "DICT_5X5_50", "DICT_6X6_50", "DICT_7X7_50", "DICT_4X4_1000", "DICT_5X5_1000",
@@ -187,14 +188,16 @@ def _fit_sides(gray: np.ndarray, quad: np.ndarray, cells: int) -> list[EdgeFit] 
         lo, contrast = q[0], q[1::4]
         # the white around the marker is much the same on all sides: a soft tie of the contrasts
         tie = (contrast - contrast.mean()) * (PIXEL_NOISE / (CONTRAST_SPREAD * max(contrast.mean(), 1.0)))
+        # and a weak pull of the blurs towards half a pixel keeps a knife-sharp edge from crawling to 0
+        blur = (q[4::4] - LOG_BLUR0) * BLUR_PULL
         return np.concatenate([lo + q[1 + 4 * k] * _step(b, *q[2 + 4 * k: 5 + 4 * k]) - b.val
-                               for k, (b, _) in enumerate(bands)] + [tie])
+                               for k, (b, _) in enumerate(bands)] + [tie, blur])
 
     sizes = [len(b.val) for b, _ in bands]
     rows = np.cumsum([0] + sizes)
 
     def jac(q):
-        J = np.zeros((rows[-1] + 4, q.size))
+        J = np.zeros((rows[-1] + 8, q.size))
         J[: rows[-1], 0] = 1.0
         for k, (b, _) in enumerate(bands):
             c = q[1 + 4 * k]
@@ -205,14 +208,15 @@ def _fit_sides(gray: np.ndarray, quad: np.ndarray, cells: int) -> list[EdgeFit] 
             J[r, 3 + 4 * k] = -c * dx * b.a
             J[r, 4 + 4 * k] = c * dls
         kappa = PIXEL_NOISE / (CONTRAST_SPREAD * max(q[1::4].mean(), 1.0))
-        J[rows[-1]:, 1::4] = kappa * (np.eye(4) - 0.25)
+        J[rows[-1]:rows[-1] + 4, 1::4] = kappa * (np.eye(4) - 0.25)
+        J[rows[-1] + 4:, 4::4] = BLUR_PULL * np.eye(4)
         return J
 
-    start = np.r_[dark, np.tile([bright - dark, 0.0, 0.0, np.log(0.5)], 4)]
-    sol = least_squares(resid, start, jac=jac, method="lm")
-    if not (sol.success and np.all(sol.x[1::4] > 8)):
+    start = np.r_[dark, np.tile([bright - dark, 0.0, 0.0, LOG_BLUR0], 4)]
+    sol = least_squares(resid, start, jac=jac, method="lm", xtol=1e-6, ftol=1e-6, max_nfev=60)
+    if not (sol.status > 0 and np.all(sol.x[1::4] > 8)):
         return None
-    rms = float(np.sqrt(np.mean(sol.fun[:-4] ** 2)))
+    rms = float(np.sqrt(np.mean(sol.fun[:-8] ** 2)))
     fits = []
     for k, (b, cell) in enumerate(bands):
         d0, d1, log_sig = sol.x[2 + 4 * k: 5 + 4 * k]

@@ -1,0 +1,351 @@
+"""Calibration from rendered marker videos (camera and rules against the truth), the CLI, and every
+bad input: exit code 2, one line on stderr, no output file."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from _calib_media import MARGIN_M, SIZE_M, media, person_height_errors, swept_range_m, true_corners  # noqa: F401
+from stature import markers
+from stature.calibration import (Calibration, MarkerSpec, calibrate_video, distance_from_bottom, load_calibration,
+                                 marker_observation)
+from stature.camera import Camera
+from stature.cli import main
+from stature.errors import UserError
+
+
+def run_cli(capsys, *argv):
+    code = main(["calibrate", *map(str, argv)])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_refused(capsys, tmp_path, *argv, match: str):
+    out_file = tmp_path / "CAL.json"
+    code, out, err = run_cli(capsys, *argv, "-q", "--output", out_file)
+    assert code == 2, (out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("stature: error: "), err
+    assert match in lines[0], lines[0]
+    assert "Traceback" not in err
+    assert not out_file.exists() and not list(tmp_path.glob(".stature-*"))
+    return lines[0]
+
+
+# ---------------------------------------------------------------------------------- measurements
+def test_observation_moves_the_distance_down_to_the_ground_contact():
+    marker = MarkerSpec(0.2, 0.05)
+    quad = np.array([[100.0, 300], [140, 300], [140, 340], [100, 340]])  # 40 px tall, lower edge at y=340
+    o = marker_observation(7, 1, quad, 480, marker)
+    assert o["height_px"] == pytest.approx(40) and o["cf"] == pytest.approx(0.005)
+    assert o["distance_px"] == pytest.approx(140) == distance_from_bottom(340, 480)
+    assert o["ground_distance_px"] == pytest.approx(140 - 0.05 / 0.005)
+    flat = marker_observation(7, 1, np.array([[100.0, 300], [140, 300], [142, 310], [98, 310]]), 480,
+                              MarkerSpec(0.2, 0.0, on_floor=True))
+    assert flat["height_px"] == pytest.approx(42) and flat["ground_distance_px"] == pytest.approx(175)
+
+
+# ---------------------------------------------------------------------------------- rendered videos
+# tolerances: pitch/roll (deg), camera height (relative), focal (relative), k1 (absolute)
+SCENE_TOLERANCES = {
+    "level": (0.15, 0.15, 0.01, 0.05, 0.05),
+    "tilt10": (0.1, 0.1, 0.005, 0.01, 0.03),
+    "tilt18": (0.15, 0.1, 0.005, 0.015, 0.03),
+    "floor": (0.15, 0.1, 0.01, 0.02, 0.05),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene", list(SCENE_TOLERANCES))
+def test_marker_video_gives_the_camera_and_rules(media, scene):
+    path, truth, cam = media.scene(scene)
+    on_floor = truth["marker"]["on_floor"]
+    fractions = []
+    cal = calibrate_video(str(path), MarkerSpec(SIZE_M, MARGIN_M, on_floor=on_floor), progress=fractions.append)
+    assert fractions[-1] == 1.0 and fractions == sorted(fractions)
+    assert cal.camera is not None and cal.image_size == cam.image_size
+    rep = cal.camera_report
+    got, a = rep["solved"], cam.angles_deg()
+    tp, tr, th, tf, tk = SCENE_TOLERANCES[scene]
+    assert abs(got["pitch_deg"] - a["pitch_deg"]) < tp
+    assert abs(got["roll_deg"] - a["roll_deg"]) < tr
+    assert abs(got["camera_height_m"] / cam.height_m - 1) < th
+    assert abs(got["focal_px"] / cam.focal_px - 1) < tf
+    assert abs(got["k1"] - cam.dist[0]) < tk
+    assert rep["residual_rms_px"] < 0.2
+    # the 1-sigma values are honest: errors within a few sigma
+    assert abs(got["pitch_deg"] - a["pitch_deg"]) < 5 * rep["sigmas"]["pitch_deg"] + 0.02
+    # 1.8 m people anywhere in view over the swept ground: within 1 cm
+    err = person_height_errors(cam, cal.camera, *swept_range_m(truth))
+    assert len(err) > 50
+    assert np.sqrt(np.mean(err ** 2)) < 0.005 and np.abs(err).max() < 0.01, (np.sqrt(np.mean(err ** 2)), np.abs(err).max())
+    # Cf per frame against Cf_true = size / true pixel height
+    rows = true_corners(truth)
+    rel = []
+    for o in cal.observations:
+        t = rows[o["frame"]]
+        true_px = (np.linalg.norm(t[1] - t[0]) + np.linalg.norm(t[2] - t[3])) / 2 if on_floor else markers.height_px(t)
+        rel.append(o["cf"] / (SIZE_M / true_px) - 1)
+    rel = np.array(rel)
+    assert len(rel) >= 25
+    assert abs(rel.mean()) < (0.004 if scene == "tilt18" else 0.002) and rel.std() < 0.008
+    # rules: all fitted, chosen by leave-one-out, valid range = the fitted span
+    assert cal.chosen_rule == min(cal.rules, key=lambda n: cal.rules[n]["loo_rms"])
+    d = [o["ground_distance_px"] for o in cal.observations]
+    assert cal.valid_range_px == (min(d), max(d))
+    cf = cal.cf(np.array(d))
+    assert np.sqrt(np.mean((cf - [o["cf"] for o in cal.observations]) ** 2)) == pytest.approx(
+        cal.rules[cal.chosen_rule]["rms"], rel=1e-6)
+
+
+@pytest.mark.slow
+def test_cli_writes_a_calibration_and_a_summary(media, tmp_path, capsys):
+    path, truth, cam = media.scene("tilt10")
+    out_file = tmp_path / "CAL.json"
+    code, out, err = run_cli(capsys, path, "--marker-size", SIZE_M, "--marker-margin", MARGIN_M, "-o", out_file)
+    assert code == 0, err
+    cal = load_calibration(str(out_file))
+    assert cal.camera is not None and cal.rules and cal.marker.marker_id == 1
+    assert cal.source["kind"] == "marker-video" and len(cal.observations) >= 25
+    assert np.shape(cal.camera_report["covariance"]) == (len(cal.camera_report["parameters"]),) * 2
+    for word in ("leave-one-out", "<- chosen", "camera: focal", "pitch", "height", "±"):
+        assert word in out
+    assert "calibrate" in err  # the progress bar, on stderr
+
+    code, out, _ = run_cli(capsys, path, "--marker-size", SIZE_M, "--marker-margin", MARGIN_M, "--rule", "linear",
+                           "--marker-id", 1, "-q", "-o", tmp_path / "lin.json")
+    assert code == 0 and load_calibration(str(tmp_path / "lin.json")).chosen_rule == "linear"
+
+
+@pytest.mark.slow
+def test_known_intrinsics_are_kept_and_only_the_pose_solved(media, tmp_path, capsys):
+    path, truth, cam = media.scene("tilt18")
+    k_file = tmp_path / "K.json"
+    k_file.write_text(json.dumps({"K": cam.K.tolist(), "dist": cam.dist.tolist()}))
+    code, out, err = run_cli(capsys, path, "--marker-size", SIZE_M, "--marker-margin", MARGIN_M,
+                             "--intrinsics", k_file, "-q", "-o", tmp_path / "CAL.json")
+    assert code == 0, err
+    cal = load_calibration(str(tmp_path / "CAL.json"))
+    assert cal.camera_report["parameters"] == ["pitch_deg", "roll_deg", "camera_height_m"]
+    np.testing.assert_allclose(cal.camera.K, cam.K)
+    np.testing.assert_allclose(cal.camera.dist, cam.dist)
+    assert abs(cal.camera.height_m - cam.height_m) < 0.01
+    err = person_height_errors(cam, cal.camera, *swept_range_m(truth))
+    assert np.abs(err).max() < 0.01
+
+
+def test_walkers_get_the_marker_calibration_as_base(media, tmp_path, capsys, monkeypatch):
+    import stature.walkers
+
+    seen = {}
+
+    def fake(csv_path, image_size, base=None):
+        seen.update(csv=csv_path, size=image_size, base=base)
+        return Calibration(image_size=tuple(image_size), source={"kind": "walkers"},
+                           camera=Camera.from_pose(image_size, 600, 2.5, 10))
+
+    monkeypatch.setattr(stature.walkers, "calibrate_from_walkers", fake)
+    code, _, err = run_cli(capsys, "--walkers", "w.csv", "--image-size", "640x480", "-o", tmp_path / "a.json")
+    assert code == 0, err
+    assert seen == {"csv": "w.csv", "size": (640, 480), "base": None}
+    cam_file = tmp_path / "cam.json"
+    cam_file.write_text(json.dumps(Camera.from_pose((640, 480), 600, 2.5, 10).to_dict()))
+    code, _, err = run_cli(capsys, "--camera", cam_file, "--walkers", "w.csv", "-o", tmp_path / "b.json")
+    assert code == 0, err
+    assert seen["size"] == (640, 480) and seen["base"].camera is not None
+
+
+# ---------------------------------------------------------------------------------- known cameras
+def _camera_dict():
+    return Camera.from_pose((640, 480), 600, 2.5, 12, 3, dist=(-0.1, 0.01, 0, 0, 0)).to_dict()
+
+
+def test_known_camera_file_makes_a_camera_only_calibration(tmp_path, capsys):
+    cam_file = tmp_path / "CAMERA.json"
+    d = _camera_dict()
+    d.pop("derived")
+    cam_file.write_text(json.dumps(d))
+    code, out, err = run_cli(capsys, "--camera", cam_file, "-o", tmp_path / "CAL.json")
+    assert code == 0, err
+    cal = load_calibration(str(tmp_path / "CAL.json"))
+    assert cal.rules == {} and cal.camera.height_m == pytest.approx(2.5)
+    assert cal.default_method == "metric" and "camera (camera-file)" in out
+
+
+@pytest.mark.parametrize("change,match", [
+    (lambda d: d.pop("K"), "missing 'K'"),
+    (lambda d: d.update(K=[[600, 0, 320], [0, 600, 240]]), "K must be 3x3"),
+    (lambda d: d.update(dist=[0.1, 0.2, 0.3]), "dist must have"),
+    (lambda d: d.update(rvec=[[1, 0, 0], [0, 1, 0], [0, 0.5, 1]]), "not a rotation"),
+    (lambda d: d.update(rvec=[0.1, 0.2]), "rvec must have 3 values"),
+    (lambda d: d.update(tvec=[0, float("nan"), 1]), "NaN"),
+    (lambda d: d.update(image_size=[640]), "image_size"),
+    (lambda d: d.update(tvec=[0, -5.0, 0.0], rvec=[0, 0, 0]), "above the ground"),
+    (lambda d: d.update(K="eye"), "numbers"),
+])
+def test_known_camera_file_refusals(tmp_path, capsys, change, match):
+    d = _camera_dict()
+    change(d)
+    cam_file = tmp_path / "CAMERA.json"
+    cam_file.write_text(json.dumps(d).replace("NaN", "NaN"))
+    assert_refused(capsys, tmp_path, "--camera", cam_file, match=match)
+
+
+def test_camera_and_intrinsics_files_that_are_not_json(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"K": [[1, 0')
+    assert_refused(capsys, tmp_path, "--camera", bad, match="not valid JSON")
+    assert_refused(capsys, tmp_path, "--camera", tmp_path / "none.json", match="not found")
+
+
+@pytest.mark.slow
+def test_camera_file_must_fit_the_video(media, tmp_path, capsys):
+    path, _, _ = media.scene("tilt10")
+    d = Camera.from_pose((1280, 720), 600, 2.5, 12).to_dict()
+    cam_file = tmp_path / "CAMERA.json"
+    cam_file.write_text(json.dumps(d))
+    assert_refused(capsys, tmp_path, path, "--marker-size", SIZE_M, "--marker-margin", MARGIN_M,
+                   "--camera", cam_file, match="differs from the video")
+    k_file = tmp_path / "K.json"
+    k_file.write_text(json.dumps({"K": [[600, 0, 320], [0, 600, 240], [0, 0, 2]], "dist": [0, 0, 0, 0]}))
+    assert_refused(capsys, tmp_path, path, "--marker-size", SIZE_M, "--marker-margin", MARGIN_M,
+                   "--intrinsics", k_file, match="intrinsics file")
+
+
+# ---------------------------------------------------------------------------------- bad input
+MARKER = ("--marker-size", SIZE_M, "--marker-margin", MARGIN_M)
+
+
+def test_refuses_missing_and_non_video_files(tmp_path, capsys):
+    assert_refused(capsys, tmp_path, tmp_path / "nope.mp4", *MARKER, match="not found")
+    text = tmp_path / "notes.mp4"
+    text.write_text("this is not a video\n" * 50)
+    assert_refused(capsys, tmp_path, text, *MARKER, match="not a video")
+
+
+def test_refuses_a_video_without_readable_frames(tmp_path, capsys):
+    import av
+
+    full = tmp_path / "full.mp4"
+    with av.open(str(full), "w", options={"movflags": "faststart"}) as c:
+        s = c.add_stream("libx264", rate=25)
+        s.width = s.height = 64
+        s.pix_fmt = "yuv420p"
+        for i in range(5):
+            for p in s.encode(av.VideoFrame.from_ndarray(np.full((64, 64, 3), 40 * i, np.uint8), format="bgr24")):
+                c.mux(p)
+        for p in s.encode():
+            c.mux(p)
+    data = full.read_bytes()
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes(data[: data.find(b"mdat") + 4])  # the index survives, the frames do not
+    assert_refused(capsys, tmp_path, cut, *MARKER, match="no readable frames")
+
+
+def test_refuses_missing_options(tmp_path, capsys):
+    assert_refused(capsys, tmp_path, match="give a marker VIDEO")
+    assert_refused(capsys, tmp_path, "v.mp4", "--marker-margin", "0.03", match="--marker-size")
+    assert_refused(capsys, tmp_path, "v.mp4", "--marker-size", "0.2", match="--marker-margin")
+    assert_refused(capsys, tmp_path, "--rule", "linear", "--camera", "c.json", match="--rule goes with a marker VIDEO")
+
+
+@pytest.mark.slow
+def test_refuses_unknown_dictionary_and_rule(media, tmp_path, capsys):
+    path, _, _ = media.scene("tilt10")
+    assert_refused(capsys, tmp_path, path, *MARKER, "--dictionary", "DICT_9X9_7", match="unknown ArUco dictionary")
+    assert_refused(capsys, tmp_path, path, *MARKER, "--rule", "spline", match="unknown function rule 'spline'")
+
+
+@pytest.mark.slow
+def test_refuses_when_the_marker_is_of_another_dictionary_or_id(media, tmp_path, capsys):
+    path, _, _ = media.scene("tilt10")
+    line = assert_refused(capsys, tmp_path, path, *MARKER, "--dictionary", "DICT_6X6_250",
+                          match="no ArUco marker of DICT_6X6_250")
+    assert "DICT_4X4_50 (ids 1)" in line and "--dictionary" in line
+    line = assert_refused(capsys, tmp_path, path, *MARKER, "--marker-id", "7", match="DICT_4X4_50 id 7")
+    assert "id(s) 1" in line
+
+
+def _frames(path):
+    cap = cv2.VideoCapture(str(path))
+    out = []
+    while True:
+        ok, f = cap.read()
+        if not ok:
+            return out
+        out.append(f)
+
+
+@pytest.mark.slow
+def test_refuses_a_marker_never_wholly_in_view(media, tmp_path, capsys):
+    path, truth, _ = media.scene("tilt10")
+    frames, rows = _frames(path), true_corners(truth)
+    cropped = []
+    for i, c in sorted(rows.items()):  # crop each frame so that the frame's left edge cuts the marker
+        x0 = int(np.floor(c[:, 0].min())) + 1
+        if 0 <= x0 <= frames[i].shape[1] - 320:
+            cropped.append(np.ascontiguousarray(frames[i][:, x0: x0 + 320]))
+    assert len(cropped) >= 12
+    video = media.frames_video("cut-marker", cropped)
+    assert_refused(capsys, tmp_path, video, *MARKER, match="never wholly inside the frame")
+
+
+@pytest.mark.slow
+def test_refuses_too_few_frames_and_a_narrow_sweep(media, tmp_path, capsys):
+    path, truth, _ = media.scene("tilt10")
+    frames, rows = _frames(path), true_corners(truth)
+    seen = sorted(rows)
+    few = media.frames_video("few", [frames[i] for i in seen[10:16]] + [frames[0]] * 4)
+    assert_refused(capsys, tmp_path, few, *MARKER, match="need at least 10")
+    still = media.frames_video("still", [frames[seen[20]]] * 14)
+    assert_refused(capsys, tmp_path, still, *MARKER, match="covers only")
+
+
+# ---------------------------------------------------------------------------------- CAL.json
+def _valid_cal(tmp_path) -> dict:
+    from stature.rules import fit_rule
+
+    d = np.linspace(10, 200, 20)
+    fit = fit_rule("linear", d, 0.01 + 1e-5 * d)
+    cal = Calibration(image_size=(640, 480), marker=MarkerSpec(0.2, 0.05), rules={"linear": fit},
+                      chosen_rule="linear", valid_range_px=(10.0, 200.0),
+                      camera=Camera.from_pose((640, 480), 600, 2.5, 10))
+    cal.save(str(tmp_path / "ok.json"))
+    return json.loads((tmp_path / "ok.json").read_text())
+
+
+@pytest.mark.parametrize("mutate,match", [
+    (lambda d: d.update(version=2), "version 2"),
+    (lambda d: d.update(schema="other"), "not a stature calibration"),
+    (lambda d: d.pop("image_size"), "malformed"),
+    (lambda d: d.update(chosen_rule="cubic"), "chosen_rule 'cubic'"),
+    (lambda d: d.update(camera={"K": [[1]]}), "malformed"),
+    (lambda d: d.update(camera=None, rules={}, chosen_rule=None), "neither a camera nor a function rule"),
+    (lambda d: d["rules"]["linear"].pop("params"), "no params"),
+])
+def test_load_calibration_refusals(tmp_path, mutate, match):
+    d = _valid_cal(tmp_path)
+    mutate(d)
+    (tmp_path / "bad.json").write_text(json.dumps(d))
+    with pytest.raises(UserError, match=match):
+        load_calibration(str(tmp_path / "bad.json"))
+
+
+def test_load_calibration_round_trip_truncation_and_camera_only(tmp_path):
+    d = _valid_cal(tmp_path)
+    cal = load_calibration(str(tmp_path / "ok.json"))
+    assert cal.cf(100.0) == pytest.approx(0.011) and cal.in_valid_range([5, 100]).tolist() == [False, True]
+    text = (tmp_path / "ok.json").read_text()
+    (tmp_path / "cut.json").write_text(text[: len(text) // 2])
+    with pytest.raises(UserError, match="not valid JSON"):
+        load_calibration(str(tmp_path / "cut.json"))
+    with pytest.raises(UserError, match="not found"):
+        load_calibration(str(tmp_path / "missing.json"))
+    d.update(rules={}, chosen_rule=None, valid_range_px=None)
+    (tmp_path / "cam.json").write_text(json.dumps(d))
+    only = load_calibration(str(tmp_path / "cam.json"))
+    assert only.camera is not None and only.rules == {}
+    with pytest.raises(UserError, match="no function rule"):
+        only.cf(10.0)
