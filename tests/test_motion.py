@@ -107,3 +107,17 @@ def test_bootstrap_median_removes_people_even_when_lingering():
 
 def test_enlarge_boxes():
     np.testing.assert_allclose(enlarge_boxes(np.array([[10, 20, 30, 60]]), 0.1), [[8, 16, 32, 64]])
+
+
+def test_normalise_undoes_a_global_light_change():
+    bg, frame = _scene(5)
+    m = make_motion("mog2")
+    m.seed(bg)
+    dim = np.clip(frame(person_at=(50, 10)).astype(float) * 0.6, 0, 255).astype(np.uint8)
+    assert (m.apply(dim) != BACKGROUND).mean() > 0.5  # the whole scene looks changed
+    mask = m.apply(m.normalise(dim))
+    assert (mask[10:30, 50:58] == FOREGROUND).mean() > 0.95
+    outside = np.ones(mask.shape, bool)
+    outside[10:30, 50:58] = False
+    assert (mask[outside] == BACKGROUND).mean() > 0.98
+    assert make_motion("none").normalise(dim) is dim

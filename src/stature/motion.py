@@ -11,7 +11,8 @@ into the background and leave no phantom "ghost" behind when they move.
 Models: ``mog2`` (mixture of Gaussians with shadow detection, the default), ``knn``, ``diff``
 (temporal difference of consecutive frames: the paper's fastest, with holes in still parts),
 ``running-average`` (exponential average with a shadow test), ``none`` (no motion mask: the
-silhouette stage falls back to the detector's box).
+silhouette stage falls back to the detector's box). ``normalise(frame)`` first scales a frame to
+the background's brightness, so that a global light change is not taken for motion.
 """
 
 from __future__ import annotations
@@ -41,7 +42,18 @@ class MotionModel:
     def apply(self, frame: np.ndarray) -> np.ndarray | None:
         raise NotImplementedError
 
-    def seed(self, background_bgr: np.ndarray) -> None:
+    def normalise(self, frame: np.ndarray, tolerance: float = 0.01) -> np.ndarray:
+        """The frame scaled to the background's brightness (a global light change, e.g. a cloud
+        or the camera's exposure, must not turn the whole scene into foreground or shadow)."""
+        bg = self.background()
+        if bg is None:
+            return frame
+        gain = brightness_gain(frame, bg)
+        return frame if abs(gain - 1.0) < tolerance else cv2.convertScaleAbs(frame, alpha=1.0 / gain)
+
+    def seed(self, background_bgr: np.ndarray, noise_var: float | None = None) -> None:
+        """Start from a known empty scene; ``noise_var`` (grey levels squared, see
+        :func:`noise_variance`) tells how much its pixels vary by themselves."""
         self._background = np.ascontiguousarray(background_bgr)
 
     def learn(self, frame: np.ndarray, protect: np.ndarray | None = None, rate_scale: float = 1.0) -> None:
@@ -76,7 +88,9 @@ class _OpenCVSubtractor(MotionModel):
             self.seed(frame)
         return self.sub.apply(frame, learningRate=0.0)
 
-    def seed(self, background_bgr: np.ndarray) -> None:
+    def seed(self, background_bgr: np.ndarray, noise_var: float | None = None) -> None:
+        if noise_var is not None and hasattr(self.sub, "setVarInit"):
+            self.sub.setVarInit(float(np.clip(noise_var, self.sub.getVarMin(), self.sub.getVarMax())))
         for _ in range(self._seed_repeats):
             self.sub.apply(background_bgr, learningRate=self._seed_rate)
         self._seeded = True
@@ -100,9 +114,13 @@ class MOG2Motion(_OpenCVSubtractor):
     _seed_rate = 1.0  # rate 1 re-initialises MOG2 from the given image
 
     def __init__(self, learning_rate: float = 1.0 / 500, var_threshold: float = 16.0,
-                 shadows: bool = True, shadow_threshold: float = 0.5):
+                 shadows: bool = True, shadow_threshold: float = 0.5, min_sigma: float = 4.0):
         sub = cv2.createBackgroundSubtractorMOG2(history=500, varThreshold=var_threshold, detectShadows=shadows)
         sub.setShadowThreshold(shadow_threshold)
+        # video coders copy static areas exactly (the variance there shrinks to nothing) but leave
+        # residue of several levels around moving people: never trust a pixel below min_sigma
+        sub.setVarMin(min_sigma ** 2)
+        sub.setVarInit(max(sub.getVarInit(), min_sigma ** 2))
         super().__init__(sub, learning_rate)
 
 
@@ -127,7 +145,9 @@ class RunningAverageMotion(MotionModel):
         self.threshold = float(threshold)
         self._avg: np.ndarray | None = None
 
-    def seed(self, background_bgr: np.ndarray) -> None:
+    def seed(self, background_bgr: np.ndarray, noise_var: float | None = None) -> None:
+        if noise_var is not None:
+            self.threshold = max(self.threshold, 4.0 * float(np.sqrt(noise_var)))
         self._avg = background_bgr.astype(np.float32)
         self._background = background_bgr.copy()
 
@@ -193,6 +213,14 @@ def make_motion(name: str, learning_rate: float = 1.0 / 500) -> MotionModel:
 
 
 # ---------------------------------------------------------------------- pure helpers
+def brightness_gain(frame: np.ndarray, background: np.ndarray, step: int = 8) -> float:
+    """Global brightness of ``frame`` relative to ``background``: the median per-pixel ratio on a
+    sparse grid (robust to the people and shadows in the frame)."""
+    f = frame[::step, ::step].astype(np.float32).sum(axis=2) + 3.0
+    b = background[::step, ::step].astype(np.float32).sum(axis=2) + 3.0
+    return float(np.median(f / b))
+
+
 def shadow_like(frame: np.ndarray, background: np.ndarray, darkest: float = 0.45,
                 lightest: float = 0.95, chroma_tol: float = 0.06) -> np.ndarray:
     """Boolean mask of pixels that look like the background under a shadow: darker by a ratio in
@@ -226,6 +254,31 @@ def bootstrap_background(frames: Iterable[np.ndarray], people_boxes: Iterable[np
     med = _nan_median0(masked)
     med = np.where(np.isnan(med), plain, med)
     return np.clip(med + 0.5, 0, 255).astype(np.uint8)
+
+
+def noise_variance(frames, background: np.ndarray, people_boxes=None, quantile: float = 0.75,
+                   pad: float = 0.15) -> float:
+    """How much the empty scene's pixels vary from frame to frame (sensor noise, compression,
+    texture shimmer): a high quantile over pixels of the per-pixel mean squared deviation of the
+    sample frames from the background, people's boxes left out."""
+    bg = background.astype(np.float32)
+    total = np.zeros(bg.shape[:2], np.float32)
+    count = np.zeros(bg.shape[:2], np.float32)
+    boxes_list = people_boxes if people_boxes is not None else [None] * len(frames)
+    for frame, boxes in zip(frames, boxes_list):
+        d2 = ((frame.astype(np.float32) - bg) ** 2).mean(axis=2)
+        valid = np.ones(d2.shape, bool)
+        if boxes is not None:
+            for x0, y0, x1, y1 in _clip_boxes(enlarge_boxes(np.asarray(boxes, float).reshape(-1, 4), pad), d2.shape):
+                valid[y0:y1, x0:x1] = False
+        total += np.where(valid, d2, 0)
+        count += valid
+    seen = count >= 2
+    if not seen.any():
+        return 15.0
+    # n samples around their own median deviate a little less than around the mean: n / (n - 1)
+    var = total[seen] / count[seen] * (count[seen] / np.maximum(count[seen] - 1, 1))
+    return float(np.quantile(var, quantile))
 
 
 def enlarge_boxes(boxes: np.ndarray, pad: float) -> np.ndarray:

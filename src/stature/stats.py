@@ -159,7 +159,7 @@ def _step_period(y: np.ndarray, fps: float, noise: float) -> float | None:
     return best
 
 
-def _gait_fit(y: np.ndarray, period: float, harmonics: int = 3):
+def _gait_fit(y: np.ndarray, period: float, harmonics: int = 3, reject: float = 4.0):
     """Harmonic regression of the series: a slow quadratic trend plus a step-periodic curve of
     ``harmonics`` harmonics (period refined by least squares). The standing height is the
     periodic curve's maximum above the trend's mean; its error is propagated from the fit's
@@ -189,6 +189,13 @@ def _gait_fit(y: np.ndarray, period: float, harmonics: int = 3):
         if best is None or rss < best[0]:
             best = (rss, per, D, beta)
     rss, per, D, beta = best
+    resid = v - D @ beta
+    scale = 1.4826 * np.median(np.abs(resid - np.median(resid)))
+    bad = np.abs(resid) > reject * max(scale, 1e-4)
+    if bad.any() and len(v) - bad.sum() >= n_par + 5:  # failed frames: drop them and refit once
+        y = y.copy()
+        y[t[bad].astype(int)] = np.nan
+        return _gait_fit(y, per, harmonics, reject=np.inf)
     dof = len(v) - n_par
     s2 = rss / dof
     cov = s2 * np.linalg.pinv(D.T @ D)

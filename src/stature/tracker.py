@@ -37,6 +37,7 @@ class Track:
     misses: int = 0  # consecutive missed frames
     id: int = UNMATCHED  # public id, given at confirmation
     gate: float = 1.0
+    start_pos: np.ndarray | None = None  # where it began (for joining fragments)
 
     @property
     def confirmed(self) -> bool:
@@ -49,7 +50,7 @@ class Track:
 
 class Tracker:
     def __init__(self, min_hits: int = 3, max_gap: int = 25, alpha: float = 0.5, beta: float = 0.15,
-                 gate_growth: float = 0.15, duplicate_iou: float = 0.5):
+                 gate_growth: float = 0.04, duplicate_iou: float = 0.5):
         self.min_hits = int(min_hits)
         self.max_gap = int(max_gap)
         self.alpha, self.beta = float(alpha), float(beta)
@@ -61,23 +62,27 @@ class Tracker:
         self._next_id = 1
 
     # ------------------------------------------------------------------ per frame
-    def update(self, frame: int, boxes: np.ndarray, positions: np.ndarray, gates) -> np.ndarray:
+    def update(self, frame: int, boxes: np.ndarray, positions: np.ndarray, gates, reliable=None) -> np.ndarray:
         """Match this frame's detections; returns the track key of each detection (every
         detection gets one: a matched track or a new tentative one), ``UNMATCHED`` for suppressed
-        duplicates. Use :meth:`public_id` to turn keys into reported ids."""
+        duplicates. Use :meth:`public_id` to turn keys into reported ids. Detections not
+        ``reliable`` (e.g. people overlapping: rough positions) are matched but do not move their
+        track, which keeps to its prediction, and start none."""
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         positions = np.asarray(positions, float).reshape(-1, 2)
         gates = np.broadcast_to(np.asarray(gates, float), (len(boxes),))
+        reliable = np.ones(len(boxes), bool) if reliable is None else np.asarray(reliable, bool)
         keys = np.full(len(boxes), UNMATCHED, dtype=int)
         rows, cols = self._assign(frame, boxes, positions, gates)
         for r, c in zip(rows, cols):
-            self._correct(self.tracks[r], frame, boxes[c], positions[c], gates[c])
+            pos = positions[c] if reliable[c] else np.full(2, np.nan)
+            self._correct(self.tracks[r], frame, boxes[c], pos, gates[c])
             keys[c] = self.tracks[r].key
         matched_boxes = boxes[cols] if len(cols) else np.zeros((0, 4))
         for c in np.setdiff1d(np.arange(len(boxes)), cols):
             if len(matched_boxes) and overlap_ratio(boxes[c:c + 1], matched_boxes).max() > self.duplicate_iou:
                 continue  # a second box on someone already matched
-            if not np.all(np.isfinite(positions[c])):
+            if not reliable[c] or not np.all(np.isfinite(positions[c])):
                 continue  # no trustworthy position to start a person from
             keys[c] = self._start(frame, boxes[c], positions[c], gates[c]).key
             matched_boxes = np.vstack([matched_boxes, boxes[c]])
@@ -93,11 +98,50 @@ class Tracker:
                 return t.id
         return UNMATCHED
 
+    def velocity(self, key: int) -> np.ndarray:
+        """Filtered velocity (position units per frame) of a live track; zeros if unknown."""
+        for t in self.tracks:
+            if t.key == key:
+                return t.vel.copy()
+        return np.zeros(2)
+
+    def alive_keys(self) -> set[int]:
+        return {t.key for t in self.tracks}
+
+    def predicted_boxes(self, frame: int, max_misses: int = 2) -> np.ndarray:
+        """Where the live tracks (recently seen) expect their person's box in ``frame``: the
+        candidates of frames on which the detector does not run."""
+        boxes = [t.predict(frame)[1] for t in self.tracks if t.misses <= max_misses]
+        return np.array(boxes).reshape(-1, 4)
+
     def finish(self) -> list[Track]:
         """End every track; returns all confirmed tracks ever seen, by id."""
         self.ended.extend(self.tracks)
         self.tracks = []
         return sorted((t for t in self.ended if t.confirmed), key=lambda t: t.id)
+
+    def fragments(self, max_gap: int) -> dict[int, int]:
+        """After :meth:`finish`: ``{id: earlier id}`` for confirmed tracks that continue an earlier
+        one (a person lost for longer than ``max_gap`` frames of the tracker, e.g. a long
+        occlusion): the earlier track, predicted to the later one's first frame, is within its
+        widened gate. Each track continues at most one, the nearest; chains resolve to the first."""
+        done = sorted((t for t in self.ended if t.confirmed), key=lambda t: t.first_frame)
+        joined: dict[int, int] = {}
+        taken: set[int] = set()
+        for b in done:
+            best, best_d = None, 1.0
+            for a in done:
+                gap = b.first_frame - a.last_frame
+                if a is b or a.id in taken or gap <= 0 or gap > max_gap:
+                    continue
+                pred = a.pos + a.vel * gap
+                d = float(np.linalg.norm(pred - b.start_pos)) / (max(a.gate, b.gate) * (1 + self.gate_growth * gap))
+                if d < best_d:
+                    best, best_d = a, d
+            if best is not None:
+                taken.add(best.id)
+                joined[b.id] = joined.get(best.id, best.id)
+        return joined
 
     # ------------------------------------------------------------------ internals
     def _assign(self, frame, boxes, positions, gates):
@@ -131,7 +175,8 @@ class Tracker:
         rb = box - pred_box
         t.box_vel = t.box_vel + self.beta * rb / dt
         t.box = box.copy()
-        t.gate = 0.7 * t.gate + 0.3 * float(gate)
+        if np.all(np.isfinite(pos)):
+            t.gate = 0.7 * t.gate + 0.3 * float(gate)
         t.last_frame = frame
         t.hits += 1
         t.misses = 0
@@ -140,7 +185,7 @@ class Tracker:
             self._next_id += 1
 
     def _start(self, frame, box, pos, gate) -> Track:
-        t = Track(self._next_key, box.copy(), pos.copy(), frame, frame, gate=float(gate))
+        t = Track(self._next_key, box.copy(), pos.copy(), frame, frame, gate=float(gate), start_pos=pos.copy())
         self._next_key += 1
         self.tracks.append(t)
         if self.min_hits <= 1:

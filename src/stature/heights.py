@@ -1,0 +1,127 @@
+"""Per-frame heights from head-top and sole pixels, by one of the two methods.
+
+- ``metric``: :meth:`Camera.heights` (undistorts, puts the sole on the ground, height where the
+  vertical there meets the head ray): exact at any tilt, roll and position.
+- ``rule``: the paper's ``Cf(d) x pixel height``, ``d`` the sole's distance from the frame's
+  bottom; frames whose ``d`` lies outside the calibrated range are not used.
+
+Both also give what the tracker and the statistics need: the image's vertical at a person, a
+ground position to track, metres per pixel at the person, and the calibration's error there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .calibration import Calibration, distance_from_bottom
+from .errors import UserError
+
+METHODS = ("rule", "metric")
+PLAUSIBLE_M = (0.4, 2.6)  # a per-frame height outside this is a failed measurement
+
+# The lowest point of a silhouette is the near edge of the nearest shoe, not the ground point
+# under the head that single-view metrology needs. A shoe on the ground is modelled as an ellipse
+# (fractions of the standing height H, shoe included: length 0.164 H, breadth 0.058 H, anthropometry
+# after Drillis & Contini) whose centre lies FOOT_AHEAD forward of the point under the head at
+# mid-stance (the heel 0.3 of the shoe's length behind it). Its edge towards the camera is
+# ``ahead cos(t) + sqrt((half_length cos(t))^2 + (half_breadth sin(t))^2)`` beyond that point,
+# t the angle between the person's heading and the direction to the camera (side steps put the
+# stance foot alternately nearer and farther by the step width; that averages out).
+FOOT_HALF_LENGTH = 0.082
+FOOT_HALF_BREADTH = 0.029
+FOOT_AHEAD = 0.0325
+WALKING_MPS = 0.3  # slower: standing, taken to face the camera
+
+
+class HeightMeter:
+    def __init__(self, calibration: Calibration, method: str | None = None, rule: str | None = None):
+        self.calibration = calibration
+        self.method = method or calibration.default_method
+        if self.method not in METHODS:
+            raise UserError(f"unknown method {self.method!r} (choose rule or metric)")
+        self.camera = calibration.camera
+        if self.method == "metric" and self.camera is None:
+            raise UserError("--method metric needs a calibration with a camera (this one has only function rules)")
+        self.rule = rule or calibration.chosen_rule
+        if self.method == "rule":
+            if not calibration.rules:
+                raise UserError("--method rule needs a calibration with function rules (this one has only a camera)")
+            if self.rule not in calibration.rules:
+                have = ", ".join(sorted(calibration.rules))
+                raise UserError(f"calibration has no function rule {self.rule!r} (it has: {have})")
+        self.image_height = calibration.image_size[1]
+
+    # ------------------------------------------------------------------ geometry at a person
+    def up(self, ground_px) -> np.ndarray:
+        """Image direction of the world's vertical at a ground pixel (the image's -y without a camera)."""
+        if self.camera is None:
+            return np.array([0.0, -1.0])
+        v = self.camera.vertical_direction_px(ground_px)
+        return v if np.all(np.isfinite(v)) else np.array([0.0, -1.0])
+
+    def positions(self, sole_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tracking positions of soles (N, 2) and their gates: ground metres with a camera (gate
+        0.6 m), else the sole pixel itself (gate: a third of the frame's height / 10)."""
+        sole_px = np.asarray(sole_px, float).reshape(-1, 2)
+        if self.camera is not None:
+            g = self.camera.ground_points(sole_px)[:, :2]
+            return g, np.full(len(g), 0.6)
+        return sole_px.copy(), np.full(len(sole_px), self.image_height / 30.0)
+
+    def sole_under_head(self, sole_px: np.ndarray, heading_xy: np.ndarray, height_m: np.ndarray) -> np.ndarray:
+        """The ground point under the head, seen from the silhouette's lowest point (N, 2): moved
+        away from the camera by the shoe's reach towards it (see FOOT_*). ``heading_xy`` (N, 2)
+        is the walking direction on the ground (zeros: standing, facing the camera). Without a
+        camera the lowest point is kept."""
+        sole_px = np.asarray(sole_px, float).reshape(-1, 2)
+        if self.camera is None or not len(sole_px):
+            return sole_px.copy()
+        ground = self.camera.ground_points(sole_px)[:, :2]
+        away = ground - self.camera.center[None, :2]
+        away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
+        heading = np.asarray(heading_xy, float).reshape(-1, 2)
+        speed = np.linalg.norm(heading, axis=1)
+        cos_t = np.where(speed > 0, -np.einsum("ij,ij->i", heading, away) / np.maximum(speed, 1e-12), 1.0)
+        sin_t = np.sqrt(np.clip(1 - cos_t ** 2, 0, 1))
+        H = np.clip(np.nan_to_num(np.asarray(height_m, float), nan=1.7), 1.0, 2.2)
+        reach = H * (FOOT_AHEAD * cos_t + np.hypot(FOOT_HALF_LENGTH * cos_t, FOOT_HALF_BREADTH * sin_t))
+        moved = ground + reach[:, None] * away
+        out = self.camera.project(np.c_[moved, np.zeros(len(moved))])
+        return np.where(np.isfinite(ground), out, sole_px)
+
+    # ------------------------------------------------------------------ heights
+    def measure(self, head_px: np.ndarray, sole_px: np.ndarray):
+        """Heights (N,), ``in_range`` (N,) bool, metres per pixel of head-to-sole length (N,)."""
+        head_px = np.asarray(head_px, float).reshape(-1, 2)
+        sole_px = np.asarray(sole_px, float).reshape(-1, 2)
+        length = np.linalg.norm(head_px - sole_px, axis=1)
+        if self.method == "metric":
+            h = self.camera.heights(head_px, sole_px)
+            in_range = np.isfinite(self.camera.ground_points(sole_px)[:, 0])
+        else:
+            d = distance_from_bottom(sole_px[:, 1], self.image_height)
+            h = self.calibration.cf(d, self.rule) * length
+            in_range = self.calibration.in_valid_range(d)
+        h = np.where(np.isfinite(h), h, np.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            m_per_px = np.where(length > 0, h / length, np.nan)
+        return h, in_range, m_per_px
+
+    def calibration_sigma(self, head_px: np.ndarray, sole_px: np.ndarray, heights: np.ndarray) -> np.ndarray:
+        """1-sigma calibration error of each height (the same error in every frame of a person).
+
+        metric: the camera's parameter covariance propagated (``bundle.height_sigma``); zero when
+        the calibration carries none (a camera given as known). rule: the chosen rule's residual
+        RMS of Cf times the pixel height (the rule's own misfit at any distance)."""
+        head_px = np.asarray(head_px, float).reshape(-1, 2)
+        sole_px = np.asarray(sole_px, float).reshape(-1, 2)
+        if self.method == "metric":
+            report = self.calibration.camera_report or {}
+            if not report.get("covariance"):
+                return np.zeros(len(head_px))
+            from .bundle import height_sigma
+
+            return height_sigma(self.camera, report, head_px, sole_px)
+        fit = self.calibration.rules[self.rule]
+        rms = float(fit.get("rms") or 0.0)
+        return rms * np.linalg.norm(head_px - sole_px, axis=1)

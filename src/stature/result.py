@@ -1,0 +1,252 @@
+"""What a measurement run produces: per-frame rows (streamed to the CSV as they come), per-person
+summaries, RESULT.json, the summary table and the annotated video.
+
+RESULT.json (keys other tools rely on; more may be added)::
+
+    {"video", "frames", "fps", "image_size", "method", "rule", "motion",
+     "people": [{"id", "height_m", "interval_m": [lo, hi], "sigma_m", "first_frame", "last_frame",
+                 "frames" (frames used), "frames_seen", "frames_not_used": {reason: count},
+                 "mode", "step_frames", "gait_dip_m", "components_m"}],
+     "per_frame": [{"frame", "id", "box": [x0, y0, x1, y1], "height_m" (null when not used),
+                    "used", "reason"}],
+     "frames_not_used": {reason: count}, "timing_ms": {stage: mean ms per frame}}
+
+Reasons a person's frame is not used: ``cut by edge``, ``out of calibrated range``,
+``occluded``, ``not upright``, ``implausible`` (a failed measurement).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import tempfile
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .stats import summarise_height
+
+CSV_COLUMNS = ("frame", "id", "x0", "y0", "x1", "y1", "head_x", "head_y", "sole_x", "sole_y", "height_m", "used", "reason")
+REASONS = ("cut by edge", "out of calibrated range", "occluded", "not upright", "implausible")
+
+
+@dataclass
+class FrameRow:
+    frame: int
+    box: np.ndarray
+    head: np.ndarray
+    sole: np.ndarray
+    height_m: float
+    used: bool
+    reason: str
+    m_per_px: float
+    calibration_sigma_m: float
+
+
+@dataclass
+class PersonRecord:
+    """Everything kept in memory for one track: compact arrays of its used frames and counts."""
+
+    frames: list[int] = field(default_factory=list)
+    heights: list[float] = field(default_factory=list)
+    m_per_px: list[float] = field(default_factory=list)
+    calibration_sigma: list[float] = field(default_factory=list)
+    seen: int = 0
+    first_frame: int = -1
+    last_frame: int = -1
+    not_used: dict = field(default_factory=dict)
+    rows: list[tuple] = field(default_factory=list)  # compact per-frame rows for RESULT.json
+
+    def add(self, row: FrameRow) -> None:
+        if self.first_frame < 0:
+            self.first_frame = row.frame
+        self.last_frame = row.frame
+        self.seen += 1
+        if row.used:
+            self.frames.append(row.frame)
+            self.heights.append(row.height_m)
+            self.m_per_px.append(row.m_per_px)
+            self.calibration_sigma.append(row.calibration_sigma_m)
+        else:
+            self.not_used[row.reason] = self.not_used.get(row.reason, 0) + 1
+        self.rows.append((row.frame, [round(float(v), 1) for v in row.box],
+                          round(float(row.height_m), 4) if row.used else None, row.used, row.reason))
+
+    def absorb(self, other: "PersonRecord") -> None:
+        """Add a later fragment of the same person."""
+        self.frames += other.frames
+        self.heights += other.heights
+        self.m_per_px += other.m_per_px
+        self.calibration_sigma += other.calibration_sigma
+        self.seen += other.seen
+        self.first_frame = min(self.first_frame, other.first_frame)
+        self.last_frame = max(self.last_frame, other.last_frame)
+        for reason, n in other.not_used.items():
+            self.not_used[reason] = self.not_used.get(reason, 0) + n
+        self.rows += other.rows
+
+
+class Recorder:
+    """Collects rows per track id; rows of tracks not yet confirmed wait (a few frames) until the
+    tracker confirms or drops them. Streams every confirmed row to the CSV."""
+
+    def __init__(self, csv_path: str | None = None):
+        self.people: dict[int, PersonRecord] = {}
+        self._pending: dict[int, list[FrameRow]] = {}
+        self._csv = _AtomicCSV(csv_path) if csv_path else None
+
+    def add(self, key: int, person_id: int, row: FrameRow) -> None:
+        if person_id < 0:
+            self._pending.setdefault(key, []).append(row)
+            return
+        for early in self._pending.pop(key, []):
+            self._write(person_id, early)
+        self._write(person_id, row)
+
+    def forget(self, alive_keys: set[int]) -> None:
+        """Drop the waiting rows of tracks that died unconfirmed (flicker, not people)."""
+        for key in [k for k in self._pending if k not in alive_keys]:
+            del self._pending[key]
+
+    def _write(self, person_id: int, row: FrameRow) -> None:
+        self.people.setdefault(person_id, PersonRecord()).add(row)
+        if self._csv:
+            self._csv.write(row, person_id)
+
+    def close(self, ok: bool) -> None:
+        if self._csv:
+            self._csv.close(ok)
+
+
+class _AtomicCSV:
+    """A CSV written row by row to a temporary file, moved into place only when the run succeeds."""
+
+    def __init__(self, path: str):
+        self.path = path
+        folder = os.path.dirname(os.path.abspath(path))
+        os.makedirs(folder, exist_ok=True)
+        fd, self.tmp = tempfile.mkstemp(prefix=".stature-", suffix=".csv.tmp", dir=folder)
+        self.file = os.fdopen(fd, "w", newline="", encoding="utf-8")
+        self.writer = csv.writer(self.file)
+        self.writer.writerow(CSV_COLUMNS)
+
+    def write(self, r: FrameRow, person_id: int) -> None:
+        f = lambda v: "" if not np.isfinite(v) else f"{v:.2f}"  # noqa: E731
+        self.writer.writerow([r.frame, person_id, *(f(v) for v in r.box), f(r.head[0]), f(r.head[1]),
+                              f(r.sole[0]), f(r.sole[1]), "" if not np.isfinite(r.height_m) else f"{r.height_m:.4f}",
+                              int(r.used), r.reason])
+
+    def close(self, ok: bool) -> None:
+        self.file.close()
+        _finish_temporary(self.tmp, self.path, ok)
+
+
+# ---------------------------------------------------------------------- people and the result
+def is_phantom(record: PersonRecord, min_seen: int) -> bool:
+    """A confirmed track that still is not a person: seen too briefly."""
+    return record.seen < min_seen
+
+
+def join_fragments(people: dict[int, PersonRecord], joined: dict[int, int]) -> tuple[dict, dict]:
+    """Records with later fragments folded into the first (``joined``: later id -> first id, see
+    :meth:`Tracker.fragments`); also returns each person's track ids."""
+    merged = {pid: rec for pid, rec in people.items() if pid not in joined}
+    tracks = {pid: [pid] for pid in merged}
+    for later, first in sorted(joined.items()):
+        if later in people and first in merged:
+            merged[first].absorb(people[later])
+            tracks[first].append(later)
+    return merged, tracks
+
+
+def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int]], fps: float, min_seen: int,
+                     min_used: int = 3) -> list[dict]:
+    """One entry per real person (tracks seen at least ``min_seen`` frames), by first appearance;
+    a person's id is their first track's id (the CSV's ids are track ids: see ``track_ids``)."""
+    out = []
+    for pid, rec in sorted(people.items(), key=lambda kv: kv[1].first_frame):
+        if is_phantom(rec, min_seen):
+            continue
+        entry = {"id": pid, "track_ids": tracks.get(pid, [pid]), "first_frame": rec.first_frame,
+                 "last_frame": rec.last_frame, "frames": len(rec.frames), "frames_seen": rec.seen,
+                 "frames_not_used": dict(rec.not_used)}
+        if len(rec.frames) >= min_used:
+            s = summarise_height(rec.frames, rec.heights, fps, m_per_px=float(np.median(rec.m_per_px)),
+                                 calibration_sigma_m=float(np.median(rec.calibration_sigma)))
+            entry.update(height_m=s.height_m, interval_m=list(s.interval_m), sigma_m=s.sigma_m, mode=s.mode,
+                         step_frames=s.step_frames, gait_dip_m=s.gait_dip_m, components_m=s.components_m)
+        else:
+            entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None)
+        out.append(entry)
+    return out
+
+
+def build_result(video: str, frames: int, fps: float, image_size, method: str, rule: str | None, motion: str,
+                 people: list[dict], records: dict[int, PersonRecord], timing_ms: dict) -> dict:
+    per_frame = []
+    totals: dict[str, int] = {}
+    for person in people:
+        rec = records[person["id"]]
+        for reason, n in rec.not_used.items():
+            totals[reason] = totals.get(reason, 0) + n
+        for frame, box, height, used, reason in rec.rows:
+            per_frame.append({"frame": frame, "id": person["id"], "box": box, "height_m": height,
+                              "used": used, "reason": reason})
+    per_frame.sort(key=lambda r: (r["frame"], r["id"]))
+    return {"video": video, "frames": frames, "fps": fps, "image_size": list(image_size), "method": method,
+            "rule": rule, "motion": motion, "people": people, "per_frame": per_frame,
+            "frames_not_used": totals, "timing_ms": timing_ms}
+
+
+def format_table(result: dict) -> str:
+    lines = [f"{result['video']}: {result['frames']} frames, method {result['method']}"
+             + (f" ({result['rule']})" if result["method"] == "rule" else ""),
+             f"{'id':>3}  {'height':>8}  {'95% interval':>17}  {'used':>5}  {'seen':>5}  frames    not used"]
+    for p in result["people"]:
+        h = f"{p['height_m']:.3f} m" if p["height_m"] is not None else "   -    "
+        iv = f"{p['interval_m'][0]:.3f}-{p['interval_m'][1]:.3f} m" if p["interval_m"] else " " * 17
+        why = ", ".join(f"{k} {v}" for k, v in sorted(p["frames_not_used"].items())) or "-"
+        lines.append(f"{p['id']:>3}  {h:>8}  {iv:>17}  {p['frames']:>5}  {p['frames_seen']:>5}  "
+                     f"{p['first_frame']}-{p['last_frame']:<6} {why}")
+    if not result["people"]:
+        lines.append("  (no people found)")
+    return "\n".join(lines)
+
+
+class Annotator:
+    """The video with each person's box, id and per-frame height drawn on it (H.264)."""
+
+    def __init__(self, path: str, size, fps: float):
+        from .synth import VideoWriter
+
+        self.path = path
+        folder = os.path.dirname(os.path.abspath(path))
+        os.makedirs(folder, exist_ok=True)
+        fd, self.tmp = tempfile.mkstemp(prefix=".stature-", suffix=os.path.splitext(path)[1] or ".mp4", dir=folder)
+        os.close(fd)
+        self.writer = VideoWriter(self.tmp, tuple(size), fps)
+
+    def write(self, frame: np.ndarray, rows: list[tuple[int, FrameRow]]) -> None:
+        import cv2
+
+        out = frame.copy()
+        for pid, r in rows:
+            colour = (60, 220, 60) if r.used else (0, 160, 255)
+            x0, y0, x1, y1 = (int(round(v)) for v in r.box)
+            cv2.rectangle(out, (x0, y0), (x1, y1), colour, 1)
+            cv2.line(out, tuple(int(round(v)) for v in r.head), tuple(int(round(v)) for v in r.sole), colour, 1)
+            label = f"{pid} {r.height_m:.2f} m" if r.used else f"{pid} {r.reason}"
+            cv2.putText(out, label, (x0, max(10, y0 - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.4, colour, 1, cv2.LINE_AA)
+        self.writer.write(out)
+
+    def close(self, ok: bool) -> None:
+        self.writer.close()
+        _finish_temporary(self.tmp, self.path, ok)
+
+
+def _finish_temporary(tmp: str, path: str, ok: bool) -> None:
+    """Move a finished temporary output into place, or remove it when the run failed."""
+    if ok:
+        os.replace(tmp, path)
+    elif os.path.exists(tmp):
+        os.unlink(tmp)

@@ -1,0 +1,337 @@
+"""Head top and sole of one person from their pixels: the foreground inside their (enlarged) box.
+
+The detector's box is only a hint (its bottom can stop at the knees). Inside the box grown a
+little sideways and upwards and a lot downwards, the person is the foreground connected to the
+box's core. Everything is done in an *upright* frame: the region is rotated so that the world's
+vertical at the person (``up``, e.g. :meth:`Camera.vertical_direction_px`) points straight up
+the image, so a rolled camera or a person near a distorted corner is measured along the true
+vertical.
+
+Shadows: a shadow detector (MOG2's) also flags grey hair and dark clothing seen against a
+lighter background as "shadow". Shadow-labelled pixels are taken as person in the upper part of
+the silhouette (nothing else casts shadows there) and as ground in the lower part. A soft cast
+shadow on the ground that is dark enough to pass as foreground is cut off where the silhouette's
+bottom widens into a blob well wider than the feet and made of pixels that are darkened
+background.
+
+Sub-pixel edges: each column's top (bottom) edge is placed by the partial coverage of its
+boundary pixels, estimated from the colour difference to the background (the anti-aliasing of
+the edge: a pixel half covered by the person differs from the background half as much as a full
+one). The head top is the vertex of a parabola fitted to the column edges around the highest
+point; the sole is the mean bottom edge of the columns that reach the lowest line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .motion import FOREGROUND, SHADOW, shadow_like
+
+UPPER_FRACTION = 0.7  # shadow labels count as person above this fraction of the height from the sole
+EDGE_MARGIN_PX = 2.0  # a person whose pixels come this close to the frame's edge is cut by it
+MAX_TILT_DEG = 20.0  # of the upper body's axis (a walker's legs are never upright)
+MIN_ASPECT = 1.2  # height / width of an upright person (a walker's stride is wide)
+HEAD_FRACTION = 0.15  # the top part of the silhouette that is cleaned of specks
+FEET_FRACTION = 0.1  # the bottom part of the silhouette where a cast shadow may join it
+_OPEN_KERNEL = np.ones((3, 3), np.uint8)
+GROUND_SHADOW_DARKEST = 0.3  # a cast shadow keeps at least this share of the ground's brightness
+
+
+@dataclass(frozen=True)
+class Silhouette:
+    head: np.ndarray  # (2,) image pixel of the head top
+    sole: np.ndarray  # (2,) image pixel of the sole, on the vertical through the head
+    box: np.ndarray  # (4,) tight box of the person's pixels, xyxy in the image
+    height_px: float  # head-to-sole length along the vertical
+    foreground: float  # fraction of the detector box covered by the person's pixels
+    touches_edge: bool
+    upright: bool
+
+
+@dataclass(frozen=True)
+class _Upright:
+    """An image region rotated so that ``up`` points to -y: ``A`` maps image -> upright pixels."""
+
+    A: np.ndarray  # 2x3
+    Ainv: np.ndarray  # 2x3
+    size: tuple[int, int]  # (w, h) of the upright region
+
+    def to_image(self, pts: np.ndarray) -> np.ndarray:
+        pts = np.asarray(pts, float).reshape(-1, 2)
+        return pts @ self.Ainv[:, :2].T + self.Ainv[:, 2]
+
+    def warp(self, img: np.ndarray, nearest: bool = False) -> np.ndarray:
+        flags = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
+        return cv2.warpAffine(img, self.A, self.size, flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+
+
+def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.ndarray | None,
+                  box, up=(0.0, -1.0)) -> Silhouette | None:
+    """The person's head top and sole near the detector ``box``; None when no person pixels are
+    there (no foreground: a detection of something static, or a false one)."""
+    box = np.asarray(box, float)
+    h_img, w_img = frame.shape[:2]
+    if mask is None:
+        return _from_box(box, (w_img, h_img))
+    bw, bh = box[2] - box[0], box[3] - box[1]
+    if bw < 2 or bh < 4:
+        return None
+    region = _upright_region(box, np.asarray(up, float), (w_img, h_img))
+    m = region.warp(mask, nearest=True)
+    img = region.warp(frame)
+    bg = region.warp(background) if background is not None else None
+    inside = region.warp(np.full((h_img, w_img), 255, np.uint8), nearest=True) > 0
+    core_box = _box_in_upright(region, box, CORE_INSET)
+    person = _person_pixels(m, img, bg, core_box, _box_in_upright(region, box))
+    if person is None:
+        return None
+    rows = np.flatnonzero(person.any(axis=1))
+    cols = np.flatnonzero(person.any(axis=0))
+    top_x, top_y = _top_edge(person, img, bg)
+    bottom = _bottom_edge(person, img, bg)
+    head_u = np.array([top_x, top_y])
+    sole_u = np.array([top_x, bottom])
+    head, sole = region.to_image(np.stack([head_u, sole_u]))
+    corners = region.to_image(np.array([[cols[0] - 0.5, rows[0] - 0.5], [cols[-1] + 0.5, rows[0] - 0.5],
+                                        [cols[0] - 0.5, rows[-1] + 0.5], [cols[-1] + 0.5, rows[-1] + 0.5]]))
+    tight = np.r_[corners.min(axis=0), corners.max(axis=0)]
+    touches = _touches_edge(person, inside) or _box_at_edge(box, (w_img, h_img))
+    height_px = float(bottom - top_y)
+    width_px = float(cols[-1] - cols[0] + 1)
+    upright = height_px / max(width_px, 1.0) >= MIN_ASPECT and _tilt_deg(person[:int(top_y + height_px / 2)]) <= MAX_TILT_DEG
+    cx0, cy0, cx1, cy1 = core_box
+    fg = float(person[max(0, cy0):cy1, max(0, cx0):cx1].mean()) if cy1 > cy0 and cx1 > cx0 else 0.0
+    return Silhouette(head, sole, tight, height_px, fg, touches, upright)
+
+
+# ---------------------------------------------------------------------- the upright region
+def _upright_region(box: np.ndarray, up: np.ndarray, size) -> _Upright:
+    bw, bh = box[2] - box[0], box[3] - box[1]
+    x0, x1 = box[0] - 0.25 * bw, box[2] + 0.25 * bw
+    y0, y1 = box[1] - 0.12 * bh, box[3] + 0.4 * bh
+    up = up / np.linalg.norm(up)
+    angle = np.degrees(np.arctan2(up[0], -up[1]))  # 0 when up is -y; positive when up leans right
+    c = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+    if abs(angle) < 0.2:
+        A = np.array([[1.0, 0, -np.floor(x0)], [0, 1.0, -np.floor(y0)]])
+        w, h = int(np.ceil(x1) - np.floor(x0)), int(np.ceil(y1) - np.floor(y0))
+    else:
+        t = np.radians(angle)
+        R = np.array([[np.cos(t), np.sin(t)], [-np.sin(t), np.cos(t)]])  # turns `up` to -y
+        half = np.abs(R) @ np.array([(x1 - x0) / 2, (y1 - y0) / 2])
+        w, h = int(np.ceil(2 * half[0])), int(np.ceil(2 * half[1]))
+        A = np.c_[R, np.array([(w - 1) / 2, (h - 1) / 2]) - R @ c]
+    Ainv = cv2.invertAffineTransform(A)
+    return _Upright(A, Ainv, (max(w, 1), max(h, 1)))
+
+
+def _box_in_upright(region: _Upright, box: np.ndarray, inset=(0.0, 0.0, 0.0, 0.0)) -> tuple[int, int, int, int]:
+    """Bounds, in upright pixels, of the detector box shrunk by ``inset`` (fractions of its width /
+    height from the left, top, right, bottom)."""
+    bw, bh = box[2] - box[0], box[3] - box[1]
+    x0, y0 = box[0] + inset[0] * bw, box[1] + inset[1] * bh
+    x1, y1 = box[2] - inset[2] * bw, box[3] - inset[3] * bh
+    pts = np.array([[x0, y0], [x1, y0], [x0, y1], [x1, y1]])
+    u = pts @ region.A[:, :2].T + region.A[:, 2]
+    lo, hi = u.min(axis=0), u.max(axis=0)
+    return int(np.floor(lo[0])), int(np.floor(lo[1])), int(np.ceil(hi[0])) + 1, int(np.ceil(hi[1])) + 1
+
+
+CORE_INSET = (0.3, 0.1, 0.3, 0.2)  # the detector box's central part: surely the person if anywhere
+
+
+# ---------------------------------------------------------------------- person pixels
+def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, box) -> np.ndarray | None:
+    fg = m == FOREGROUND
+    shadow = m == SHADOW
+    blob = _person_components(fg, core, box)
+    if blob is None:
+        return None
+    rows = np.flatnonzero(blob.any(axis=1))
+    top, bottom = rows[0], rows[-1]
+    upper_limit = int(bottom - UPPER_FRACTION * (bottom - top))
+    # shadow labels in the upper part are the person (grey hair, dark clothes)
+    person = fg.copy()
+    person[:upper_limit + 1] |= shadow[:upper_limit + 1]
+    # around the head an opening drops specks and one-pixel spurs (video compression rings around
+    # moving edges; the partly covered outline pixels are measured from colour later); lower down
+    # it would cut thin legs apart
+    head_end = int(top + HEAD_FRACTION * (bottom - top)) + 1
+    opened = cv2.morphologyEx(person[:head_end].astype(np.uint8), cv2.MORPH_OPEN, _OPEN_KERNEL)
+    person[:head_end] = opened.astype(bool)
+    if bg is not None:
+        person = _cut_ground_shadow(person, img, bg)
+    return _person_components(person, core, box)
+
+
+def _person_components(binary: np.ndarray, core, box) -> np.ndarray | None:
+    """The person's pixels among ``binary``: pieces (connected across one-pixel gaps) with a real
+    share of the detector box's core, plus sizeable pieces lying within the box (a head whose neck
+    matched the background, a leg whose knee did)."""
+    cx0, cy0, cx1, cy1 = core
+    bridged = cv2.dilate(binary.astype(np.uint8), _OPEN_KERNEL)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(bridged, connectivity=8)
+    if n <= 1:
+        return None
+    inner = labels[max(0, cy0):max(0, cy1), max(0, cx0):max(0, cx1)]
+    counts = np.bincount(inner.ravel(), minlength=n)
+    counts[0] = 0
+    if counts.sum() == 0:
+        return None
+    keep = counts >= max(3, 0.1 * counts.max())
+    bx0, by0, bx1, by1 = box
+    bw, bh = bx1 - bx0, by1 - by0
+    x, y, w, h, area = (stats[:, k] for k in range(5))
+    within = (x >= bx0 - 0.1 * bw) & (x + w <= bx1 + 0.1 * bw) & (y >= by0 - 0.1 * bh) & (y < by1) \
+        & (area >= 0.01 * bw * bh)
+    keep |= within
+    keep[0] = False
+    return binary & keep[labels]
+
+
+def _cut_ground_shadow(person: np.ndarray, img: np.ndarray, bg: np.ndarray) -> np.ndarray:
+    """Remove a cast shadow on the ground that passed as foreground: below the ankles, pixels
+    that are darkened background (same chromaticity) are ground, unless that leaves nothing
+    (shoes of the ground's own colour)."""
+    rows = np.flatnonzero(person.any(axis=1))
+    top, bottom = rows[0], rows[-1]
+    start = int(bottom - FEET_FRACTION * (bottom - top + 1))
+    zone = person[start:]
+    dark = shadow_like(img[start:], bg[start:], darkest=GROUND_SHADOW_DARKEST)
+    kept = zone & ~dark
+    if kept.sum() < 0.3 * zone.sum():
+        return person
+    out = person.copy()
+    out[start:] = kept
+    return out
+
+
+def _column_edges(person: np.ndarray, img: np.ndarray, bg: np.ndarray | None, from_top: bool,
+                  min_contrast: float = 12.0):
+    """Sub-pixel top (or bottom) edge of every column that has person pixels.
+
+    The first person pixel ``r`` of a column is partly covered by the person; its coverage is its
+    difference from the background projected on the difference of the next pixel inwards
+    (``I - B = a (S - B)``: anti-aliasing mixes the person's colour with the background). When
+    ``r`` is fully covered, the pixel outside it may be partly covered, measured the same way
+    against ``r``. The edge lies the summed coverage away from ``r``'s inner side. Without a
+    background (or contrast) the first pixel counts as half covered."""
+    cols = np.flatnonzero(person.any(axis=0))
+    p = person[:, cols]
+    n_rows = p.shape[0]
+    first = np.argmax(p, axis=0) if from_top else n_rows - 1 - np.argmax(p[::-1], axis=0)
+    edges = first.astype(float)
+    if bg is None:
+        return cols, edges
+    sign = 1 if from_top else -1  # direction into the person
+    # under a cast shadow the background next to the edge is darker than the model: scale the
+    # model by the shadow's gain, measured two pixels outside the edge
+    beyond = np.clip(first - 2 * sign, 0, n_rows - 1)
+    i_b, b_b = img[beyond, cols].astype(np.float32), bg[beyond, cols].astype(np.float32)
+    shaded = _shadow_rows(i_b, b_b)
+    gain = np.where(shaded[:, None], (i_b + 1.0) / (b_b + 1.0), 1.0)
+
+    def at(rows):
+        r = np.clip(rows, 0, n_rows - 1)
+        return img[r, cols].astype(np.float32) - gain * bg[r, cols].astype(np.float32)
+
+    d_edge, d_in, d_out = at(first), at(first + sign), at(first - sign)
+    a_edge = _projected(d_edge, d_in, min_contrast)
+    a_out = np.where(a_edge > 0.9, _projected(d_out, d_edge, min_contrast), 0.0)
+    a_out = np.where((first - sign >= 0) & (first - sign < n_rows), np.nan_to_num(a_out), 0.0)
+    known = np.isfinite(a_edge)
+    a_edge = np.where(known, a_edge, 0.5)
+    edges = first + sign * 0.5 - sign * (a_edge + a_out)
+    return cols, edges
+
+
+def _shadow_rows(i: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rows of pixels (N, 3) that look like their background pixels under a cast shadow."""
+    return shadow_like(i[:, None, :], b[:, None, :], darkest=GROUND_SHADOW_DARKEST)[:, 0]
+
+
+def _projected(d: np.ndarray, ref: np.ndarray, min_contrast: float) -> np.ndarray:
+    """Coverage ``a`` in ``d = a ref`` (least squares, clipped to 0..1) per row; NaN where ``ref``
+    is too weak to tell."""
+    n2 = np.einsum("ij,ij->i", ref, ref)
+    a = np.einsum("ij,ij->i", d, ref) / np.maximum(n2, 1e-6)
+    return np.where(n2 >= min_contrast ** 2, np.clip(a, 0.0, 1.0), np.nan)
+
+
+def _top_edge(person: np.ndarray, img: np.ndarray, bg: np.ndarray | None):
+    """(x, y) of the head top in upright pixels: the vertex of a parabola through the column tops
+    around the highest point."""
+    cols, tops = _column_edges(person, img, bg, from_top=True)
+    k = int(np.argmin(_smooth3(tops)))
+    half = int(np.clip(round(len(cols) / 8), 2, 6))
+    lo, hi = max(0, k - half), min(len(cols), k + half + 1)
+    x, y = cols[lo:hi].astype(float), tops[lo:hi]
+    for _ in range(2):  # fit, drop columns off the parabola by more than a pixel, refit
+        if len(x) < 4:
+            break
+        a, b, c = np.polyfit(x, y, 2)
+        off = np.abs(np.polyval([a, b, c], x) - y) <= 1.0
+        if off.all() or off.sum() < 4:
+            break
+        x, y = x[off], y[off]
+    if len(x) >= 4:
+        a, b, c = np.polyfit(x, y, 2)
+        if a > 0:
+            xv = -b / (2 * a)
+            if x[0] <= xv <= x[-1]:
+                return float(xv), float(c - b * b / (4 * a))
+    return float(cols[k]), float(np.sort(tops[lo:hi])[:2].mean())
+
+
+def _bottom_edge(person: np.ndarray, img: np.ndarray, bg: np.ndarray | None) -> float:
+    """y of the sole line in upright pixels: the mean bottom edge of the columns that reach within
+    1.5 px of the lowest ones (the flat underside of the lowest foot; the lowest tenth of the
+    columns sets the line so that a stray pixel does not)."""
+    _, bottoms = _column_edges(person, img, bg, from_top=False)
+    lowest = np.quantile(bottoms, 0.9) if len(bottoms) >= 10 else bottoms.max()
+    return float(np.mean(bottoms[bottoms >= lowest - 1.5]))
+
+
+def _smooth3(v: np.ndarray) -> np.ndarray:
+    if len(v) < 3:
+        return v
+    p = np.r_[v[0], v, v[-1]]
+    return (p[:-2] + p[1:-1] + p[2:]) / 3
+
+
+# ---------------------------------------------------------------------- checks
+def _touches_edge(person: np.ndarray, inside: np.ndarray) -> bool:
+    """Does the person reach the frame's border (pixels next to outside-the-frame pixels)?"""
+    outside = ~inside
+    if not outside.any():
+        return False
+    k = int(np.ceil(EDGE_MARGIN_PX)) * 2 + 1
+    near = cv2.dilate(outside.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+    return bool((person & near).any())
+
+
+def _box_at_edge(box: np.ndarray, size) -> bool:
+    w, h = size
+    return bool(box[0] <= EDGE_MARGIN_PX or box[1] <= EDGE_MARGIN_PX or box[2] >= w - 1 - EDGE_MARGIN_PX
+                or box[3] >= h - 1 - EDGE_MARGIN_PX)
+
+
+def _tilt_deg(person: np.ndarray) -> float:
+    ys, xs = np.nonzero(person)
+    if len(xs) < 10:
+        return 90.0
+    cov = np.cov(np.stack([xs, ys]).astype(float))
+    evals, evecs = np.linalg.eigh(cov)
+    major = evecs[:, 1]
+    return float(np.degrees(np.arccos(min(1.0, abs(major[1])))))
+
+
+def _from_box(box: np.ndarray, size) -> Silhouette:
+    """Without a motion mask: the detector box as it is (the paper's way)."""
+    cx = (box[0] + box[2]) / 2
+    head, sole = np.array([cx, box[1]]), np.array([cx, box[3]])
+    return Silhouette(head, sole, box.copy(), float(box[3] - box[1]), 1.0, _box_at_edge(box, size),
+                      (box[3] - box[1]) / max(box[2] - box[0], 1.0) >= MIN_ASPECT)
