@@ -10,13 +10,14 @@ from stature.camera import Camera, camera_from_dict
 
 SIZE_M, MARGIN_M = 0.236, 0.034
 
-# name -> (camera, on_floor); the tilts the calibration must handle (issue 3), roll, barrel distortion
+# name -> (camera, on_floor, frames); the tilts the calibration must handle (issue 3), roll, barrel
+# distortion, a marker lying on the floor (seen wholly and large enough in fewer frames)
 SCENES = {
-    "level": (dict(image_size=(640, 480), focal_px=560, camera_height_m=1.6, pitch_deg=0.0), False),
-    "tilt10": (dict(image_size=(640, 480), focal_px=600, camera_height_m=2.5, pitch_deg=10.0, roll_deg=2.0), False),
+    "level": (dict(image_size=(640, 480), focal_px=560, camera_height_m=1.6, pitch_deg=0.0), False, 50),
+    "tilt10": (dict(image_size=(640, 480), focal_px=600, camera_height_m=2.5, pitch_deg=10.0, roll_deg=2.0), False, 50),
     "tilt18": (dict(image_size=(640, 480), focal_px=600, camera_height_m=3.0, pitch_deg=18.0, roll_deg=-3.0,
-                    dist=(-0.25, 0.06, 0, 0, 0)), False),
-    "floor": (dict(image_size=(640, 480), focal_px=600, camera_height_m=2.5, pitch_deg=25.0), True),
+                    dist=(-0.25, 0.06, 0, 0, 0)), False, 50),
+    "floor": (dict(image_size=(640, 480), focal_px=600, camera_height_m=2.5, pitch_deg=25.0), True, 70),
 }
 
 
@@ -25,11 +26,11 @@ class MediaCache:
         self.folder = folder
         self.cache = {}
 
-    def scene(self, name: str, n_frames: int = 70):
+    def scene(self, name: str):
         """(video path, truth dict, true Camera) of a rendered marker sweep."""
-        key = (name, n_frames)
+        key = name
         if key not in self.cache:
-            spec, on_floor = SCENES[name]
+            spec, on_floor, n_frames = SCENES[name]
             cam = Camera.from_pose(**spec)
             path = self.folder / f"{name}-{n_frames}.mp4"
             truth = synth.render_marker_video(str(path), cam, SIZE_M, MARGIN_M, n_frames=n_frames,

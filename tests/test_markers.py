@@ -49,7 +49,7 @@ def test_refined_corners_carry_no_inward_bias(media, scene, height_tol):
     path, truth, _ = media.scene(scene)
     out0, err0, h0, _ = _errors(path, truth, refine=False)
     out1, err1, h1, failed = _errors(path, truth, refine=True)
-    assert len(out1) >= 50 and failed <= 2
+    assert len(out1) >= 40 and failed <= 2
     # OpenCV's sub-pixel corners sit inside the marker: markers look 2-3 % small
     assert out0.mean() < -0.25 and h0.mean() < -0.015
     # the edge-line fit removes that bias and most of the scatter

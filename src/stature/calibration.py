@@ -227,11 +227,11 @@ def _scan_video(video, marker: MarkerSpec, quiet: bool, progress):
     w, h = video.info.size
     seen, partial, samples, other_ids = [], 0, [], set()
     n_read = 0
-    sample_every = max(1, (video.info.frame_count or 60) // 6)
+    sample_every = max(1, (video.info.frame_count or 60) // 4)
     for index, frame in video.frames(quiet=quiet, desc="calibrate", progress=progress):
         n_read += 1
         gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
-        if index % sample_every == 0 and len(samples) < 8:
+        if index % sample_every == 0 and len(samples) < 4:
             samples.append(gray)
         for marker_id, corners in markers.detect(gray, detector):
             if marker.marker_id is not None and marker_id != marker.marker_id:
