@@ -372,6 +372,8 @@ def solve_camera(corners, image_size, size_m: float, margin_m: float = 0.0, on_f
         "converged": bool(sol.success),
     }
     report["warnings"] = sweep_warnings(corners_used, image_size, report)
+    camera = Camera(camera.image_size, camera.K, camera.dist, camera.rvec, camera.tvec,
+                    extras={"sigmas": report["sigmas"], "residual_rms_px": report["residual_rms_px"]})
     return camera, report
 
 

@@ -9,8 +9,10 @@ CAL.json schema (``"schema": "stature.calibration", "version": 1``)::
       "source": {"kind": "marker-video" | "camera-file" | "walkers" | ..., "video": path, ...},
       "marker": {"size_m", "margin_m", "dictionary", "marker_id", "on_floor"} | null,
       "observations": [  # one per frame where the marker was wholly seen
-        {"frame", "marker_id", "corners": [[x, y] x4, OpenCV order TL, TR, BR, BL],
-         "height_px", "distance_px", "ground_distance_px", "cf"}
+        {"frame", "marker_id", "corners": [[x, y] x4, image order TL, TR, BR, BL],
+         "height_px", "distance_px", "ground_distance_px", "cf",
+         "refined": edge-line corners (true) or the detector's (false),
+         "reprojection_rms_px": bundle-adjustment residual (frames that entered it)}
       ],
       "rules": {name: {"name", "params", "rms", "loo_rms", "n"}},   # Cf(ground distance px)
       "chosen_rule": name | null,
@@ -18,6 +20,12 @@ CAL.json schema (``"schema": "stature.calibration", "version": 1``)::
       "camera": Camera.to_dict() | null,   # metric camera (issue "metric heights")
       "camera_report": {...}                # residuals, parameter sigmas, warnings
     }
+
+camera_report of a marker calibration (see :func:`stature.bundle.solve_camera`): ``parameters``
+(names of the solved parameters), ``values``, ``covariance`` (same order, natural units),
+``sigmas``, ``solved`` (all camera parameters incl. fixed ones), ``residual_rms_px``,
+``frames_adjusted`` / ``frames_rejected`` (video frame numbers), ``boards`` (per-frame board pose),
+``principal_point_solved``, ``warnings`` (what to film instead when the sweep is too weak).
 
 ``distance_px`` is the marker's lower edge's distance from the frame's bottom; ``ground_distance_px``
 moves it down to the ground contact with the margin (margin / Cf pixels). Cf = size / height_px.
@@ -148,20 +156,24 @@ class Calibration:
         )
 
 
-def load_calibration(path: str) -> Calibration:
-    """Read and validate CAL.json; every problem is a one-line :class:`UserError`."""
+def read_json_file(path: str, what: str):
+    """Parsed JSON of a user's file; every problem is a one-line :class:`UserError` naming ``what``."""
     try:
         with open(path, encoding="utf-8") as f:
-            data = json.load(f)
+            return json.load(f)
     except FileNotFoundError:
-        raise UserError(f"calibration file not found: {path}") from None
+        raise UserError(f"{what} file not found: {path}") from None
     except IsADirectoryError:
-        raise UserError(f"calibration path is a directory: {path}") from None
+        raise UserError(f"{what} path is a directory: {path}") from None
     except UnicodeDecodeError:
-        raise UserError(f"calibration file is not JSON text: {path}") from None
+        raise UserError(f"{what} file is not JSON text: {path}") from None
     except json.JSONDecodeError as err:
-        raise UserError(f"calibration file is not valid JSON (truncated?): {path}: {err.msg} at line {err.lineno}") from None
-    return Calibration.from_dict(data, where=f"calibration file {path}")
+        raise UserError(f"{what} file is not valid JSON (truncated?): {path}: {err.msg} at line {err.lineno}") from None
+
+
+def load_calibration(path: str) -> Calibration:
+    """Read and validate CAL.json; every problem is a one-line :class:`UserError`."""
+    return Calibration.from_dict(read_json_file(path, "calibration"), where=f"calibration file {path}")
 
 
 def _plain(x):

@@ -3,30 +3,14 @@ marker video refined by walkers -> CAL.json, and a short summary on stdout."""
 
 from __future__ import annotations
 
-import json
-
-from .calibration import Calibration, MarkerSpec, calibrate_video, parse_intrinsics
+from .calibration import Calibration, MarkerSpec, calibrate_video, parse_intrinsics, read_json_file
 from .camera import camera_from_dict
 from .errors import UserError
 
 
-def _read_json(path: str, what: str):
-    try:
-        with open(path, encoding="utf-8") as f:
-            return json.load(f)
-    except FileNotFoundError:
-        raise UserError(f"{what} file not found: {path}") from None
-    except IsADirectoryError:
-        raise UserError(f"{what} path is a directory: {path}") from None
-    except UnicodeDecodeError:
-        raise UserError(f"{what} file is not JSON text: {path}") from None
-    except json.JSONDecodeError as err:
-        raise UserError(f"{what} file is not valid JSON: {path}: {err.msg} at line {err.lineno}") from None
-
-
 def load_camera_file(path: str, expect_size=None):
     """CAMERA.json in OpenCV's terms (image_size, K, dist, rvec, tvec; world -> camera)."""
-    data = _read_json(path, "camera")
+    data = read_json_file(path, "camera")
     try:
         return camera_from_dict(data, expect_size=expect_size)
     except ValueError as err:
@@ -35,13 +19,14 @@ def load_camera_file(path: str, expect_size=None):
 
 def load_intrinsics_file(path: str):
     """K.json with ``K`` (3x3) and ``dist`` (and optionally ``image_size``), e.g. from a checkerboard."""
-    data = _read_json(path, "intrinsics")
+    data = read_json_file(path, "intrinsics")
     if not isinstance(data, dict) or "K" not in data:
         raise UserError(f"intrinsics file {path} must be a JSON object with \"K\" (3x3) and \"dist\"")
     try:
-        return {"K": parse_intrinsics(data)[0], "dist": parse_intrinsics(data)[1], "image_size": data.get("image_size")}
+        K, dist, size = parse_intrinsics(data)
     except UserError as err:
         raise UserError(f"intrinsics file {path}: {str(err).removeprefix('intrinsics: ')}") from None
+    return {"K": K, "dist": dist, "image_size": size}
 
 
 def calibration_from_args(args) -> Calibration:
