@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from stature.bundle import board_corners_world, marker_corners_local, project_points, solve_camera
+from stature.bundle import (board_corners_world, camera_with_parameters, height_sigma, marker_corners_local,
+                            project_points, solve_camera)
 from stature.camera import Camera
 
 SIZE = (1280, 720)
@@ -120,12 +121,10 @@ def test_principal_point_solved_when_it_is_off_centre_and_supported():
 
 
 def test_covariance_predicts_the_scatter_of_repeated_calibrations():
-    """The reported sigmas match the spread of solutions over independent noise draws, and the
-    shared covariance format propagates (stature.walkers.camera_with) into height errors of the
-    size actually seen."""
-    walkers = pytest.importorskip("stature.walkers")
+    """The reported sigmas match the spread of solutions over independent noise draws, and
+    height_sigma propagates the covariance into height errors of the size actually seen."""
     truth = Camera.from_pose(SIZE, 900, 2.5, 12, 2)
-    sols, sigmas, spreads = [], [], []
+    sols, sigmas, predicted_h, actual_h = [], [], [], []
     rng = np.random.default_rng(0)
     feet = np.c_[rng.uniform(-2, 2, 40), rng.uniform(4, 10, 40), np.zeros(40)]
     sole, head = truth.project(feet), truth.project(feet + [0, 0, 1.8])
@@ -133,17 +132,32 @@ def test_covariance_predicts_the_scatter_of_repeated_calibrations():
         solved, rep = solve_camera(sweep_corners(truth, seed=100 + seed), SIZE, 0.2, 0.05)
         sols.append([rep["solved"][n] for n in ("pitch_deg", "camera_height_m")])
         sigmas.append([rep["sigmas"][n] for n in ("pitch_deg", "camera_height_m")])
-        names, cov = rep["parameters"], np.asarray(rep["covariance"])
-        base = solved.heights(head, sole)
-        usable = [n for n in names if n in walkers.PARAMETERS]
-        J = []
-        for n in usable:
-            step = 1e-4 * max(1.0, abs(rep["solved"][n]))
-            J.append((walkers.camera_with(solved, {n: rep["solved"][n] + step}).heights(head, sole) - base) / step)
-        idx = [names.index(n) for n in usable]
-        G = np.array(J).T
-        spreads.append(np.sqrt(np.einsum("ij,jk,ik->i", G, cov[np.ix_(idx, idx)], G)).mean())
+        predicted_h.append(height_sigma(solved, rep, head, sole).mean())
+        actual_h.append(np.mean(solved.heights(head, sole) - 1.8))
     scatter = np.std(sols, axis=0, ddof=1)
     predicted = np.mean(sigmas, axis=0)
     assert np.all(scatter < 2.5 * predicted) and np.all(scatter > predicted / 2.5)
-    assert 0.0005 < np.mean(spreads) < 0.01
+    assert np.std(actual_h, ddof=1) < 2.5 * np.mean(predicted_h)
+    assert 0.0003 < np.mean(predicted_h) < 0.01
+
+
+def test_height_sigma_without_covariance_is_zero_and_ignores_unknown_names():
+    cam = Camera.from_pose(SIZE, 900, 2.5, 12, 2)
+    px = np.array([[600.0, 300.0]]), np.array([[600.0, 500.0]])
+    assert height_sigma(cam, {}, *px).tolist() == [0.0]
+    only_gait = {"parameters": ["gait_dip"], "covariance": [[0.01]]}
+    assert height_sigma(cam, only_gait, *px).tolist() == [0.0]
+    with_height = {"parameters": ["camera_height_m", "gait_dip"], "covariance": [[0.01 ** 2, 0], [0, 1]]}
+    # heights scale with the camera height: 1 cm of camera height -> 1.8 m * 0.01 / 2.5 of person
+    assert height_sigma(cam, with_height, *px)[0] == pytest.approx(cam.height(*px) * 0.01 / 2.5, rel=1e-3)
+
+
+def test_camera_with_parameters_round_trip():
+    cam = Camera.from_pose(SIZE, 900, 2.5, 12, 3, yaw_deg=20, position_xy=(1, 2), dist=(-0.1, 0.01, 0, 0, 0))
+    same = camera_with_parameters(cam, {})
+    np.testing.assert_allclose(same.R, cam.R, atol=1e-12)
+    np.testing.assert_allclose(same.tvec, cam.tvec, atol=1e-12)
+    moved = camera_with_parameters(cam, {"camera_height_m": 3.0, "pitch_deg": 5.0, "focal_px": 950, "k2": 0.2})
+    assert moved.height_m == pytest.approx(3.0) and moved.angles_deg()["pitch_deg"] == pytest.approx(5.0)
+    assert moved.angles_deg()["yaw_deg"] == pytest.approx(20.0) and moved.focal_px == pytest.approx(950)
+    assert np.allclose(moved.center[:2], [1, 2]) and moved.dist[1] == 0.2 and moved.dist[0] == -0.1

@@ -137,8 +137,7 @@ def test_known_intrinsics_are_kept_and_only_the_pose_solved(media, tmp_path, cap
 
 
 def test_walkers_get_the_marker_calibration_as_base(media, tmp_path, capsys, monkeypatch):
-    import stature.walkers
-
+    walkers = pytest.importorskip("stature.walkers")
     seen = {}
 
     def fake(csv_path, image_size, base=None):
@@ -146,7 +145,7 @@ def test_walkers_get_the_marker_calibration_as_base(media, tmp_path, capsys, mon
         return Calibration(image_size=tuple(image_size), source={"kind": "walkers"},
                            camera=Camera.from_pose(image_size, 600, 2.5, 10))
 
-    monkeypatch.setattr(stature.walkers, "calibrate_from_walkers", fake)
+    monkeypatch.setattr(walkers, "calibrate_from_walkers", fake)
     code, _, err = run_cli(capsys, "--walkers", "w.csv", "--image-size", "640x480", "-o", tmp_path / "a.json")
     assert code == 0, err
     assert seen == {"csv": "w.csv", "size": (640, 480), "base": None}

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
-from .camera import Camera, rotation_from_angles
+from .camera import Camera, angles_from_rotation, rotation_from_angles
 
 GLOBAL_NAMES = ("focal_px", "cx_px", "cy_px", "k1", "k2", "pitch_deg", "roll_deg", "camera_height_m")
 
@@ -410,3 +410,56 @@ def sweep_warnings(corners: np.ndarray, image_size, report: dict) -> list[str]:
         out.append(f"marker corners fit the model poorly ({report['residual_rms_px']:.2f} px RMS): check the "
                    "marker size and margin, that the board is upright (or use --marker-on-floor), and the lens")
     return out
+
+
+# ---------------------------------------------------------------------------------- propagation
+def camera_with_parameters(camera: Camera, values: dict) -> Camera:
+    """``camera`` with some of the GLOBAL_NAMES parameters replaced (yaw and ground position kept;
+    fx and fy scale together)."""
+    import cv2
+
+    K, dist = camera.K.copy(), camera.dist.copy()
+    if "focal_px" in values:
+        scale = values["focal_px"] / camera.focal_px
+        K[0, 0] *= scale
+        K[1, 1] *= scale
+    K[0, 2] = values.get("cx_px", K[0, 2])
+    K[1, 2] = values.get("cy_px", K[1, 2])
+    dist[0] = values.get("k1", dist[0])
+    dist[1] = values.get("k2", dist[1])
+    pitch, roll, yaw = angles_from_rotation(camera.R)
+    R = rotation_from_angles(values.get("pitch_deg", pitch), values.get("roll_deg", roll), yaw)
+    C = camera.center
+    C[2] = values.get("camera_height_m", C[2])
+    return Camera(camera.image_size, K, dist, cv2.Rodrigues(R)[0].ravel(), -R @ C, extras=camera.extras)
+
+
+def height_sigma(camera: Camera, camera_report: dict, head_px, sole_px) -> np.ndarray:
+    """1-sigma of ``camera.heights(head_px, sole_px)`` from the calibration's parameter covariance
+    (``camera_report["parameters"]`` / ``["covariance"]``; first-order propagation, names outside
+    GLOBAL_NAMES are marginalised). Zeros when the report has no covariance."""
+    head_px = np.asarray(head_px, float).reshape(-1, 2)
+    sole_px = np.asarray(sole_px, float).reshape(-1, 2)
+    report = camera_report or {}
+    names, cov = list(report.get("parameters") or []), report.get("covariance")
+    if not names or cov is None:
+        return np.zeros(len(head_px))
+    cov = np.asarray(cov, float)
+    if cov.shape != (len(names), len(names)) or not np.all(np.isfinite(cov)):
+        return np.zeros(len(head_px))
+    keep = [i for i, n in enumerate(names) if n in GLOBAL_NAMES]
+    base = camera_with_parameters(camera, {})
+    current = {"focal_px": base.focal_px, "cx_px": base.K[0, 2], "cy_px": base.K[1, 2], "k1": base.dist[0],
+               "k2": base.dist[1], "camera_height_m": base.height_m, **base.angles_deg()}
+    grads = []
+    for i in keep:
+        name = names[i]
+        step = max(0.1 * np.sqrt(max(cov[i, i], 0.0)), 1e-7 * max(1.0, abs(current[name])))
+        up = camera_with_parameters(camera, {name: current[name] + step}).heights(head_px, sole_px)
+        down = camera_with_parameters(camera, {name: current[name] - step}).heights(head_px, sole_px)
+        grads.append((up - down) / (2 * step))
+    if not grads:
+        return np.zeros(len(head_px))
+    G = np.array(grads).T
+    sub = cov[np.ix_(keep, keep)]
+    return np.sqrt(np.clip(np.einsum("ij,jk,ik->i", G, sub, G), 0, None))
