@@ -1012,8 +1012,9 @@ def _up_direction_canvas(stage: Stage, ground_xy) -> np.ndarray:
     return v / (np.linalg.norm(v) + 1e-12)
 
 
-def render_people_frames(stage: Stage, scene: Scene):
-    """Yield ``(frame_bgr_uint8, truth_row)`` for each frame of the scene's people video."""
+def render_people_frames(stage: Stage, scene: Scene, only=None):
+    """Yield ``(frame_bgr_uint8, truth_row)`` for each frame of the scene's people video (or only
+    for the frame indices in ``only``)."""
     from .synth_body import body_ellipsoids, random_outfit
 
     outfits = []
@@ -1022,6 +1023,8 @@ def render_people_frames(stage: Stage, scene: Scene):
         outfits.append(random_outfit(np.random.default_rng(seed), grey_hair=spec.grey_hair))
     photo = Photometry(stage.look, scene.people_frames, stage.camera.image_size, scene.seed + 17)
     for i in range(scene.people_frames):
+        if only is not None and i not in only:
+            continue
         canvas = stage.background.copy()
         states, bodies, images = {}, {}, []
         for k, spec in enumerate(scene.people):

@@ -58,7 +58,6 @@ class Ellipsoid:
     color_below: tuple | None = None
     split_z: float = -1.0
     clip_ground: bool = False
-    cloth: float = 0.0  # amplitude of the cloth texture
     part: str = ""
 
     def top(self) -> tuple[float, np.ndarray]:
@@ -84,6 +83,14 @@ def _limb(p: np.ndarray, q: np.ndarray, r_side: float, r_depth: float, side_dir:
     d = np.cross(e, s)
     A = np.column_stack([s * r_side, d * r_depth, e * (length / 2 + extend * max(r_side, r_depth))])
     return Ellipsoid((p + q) / 2, A, color, **kw)
+
+
+def _tapered(p: np.ndarray, q: np.ndarray, r0: float, r1: float, side_dir: np.ndarray, color, **kw):
+    """A limb p -> q thinning from radius r0 to r1: two overlapping ellipsoids."""
+    m0 = p + 0.58 * (q - p)
+    m1 = p + 0.42 * (q - p)
+    return [_limb(p, m0, r0, r0 * 1.05, side_dir, color, extend=0.55, **kw),
+            _limb(m1, q, r1, r1 * 1.05, side_dir, color, extend=0.55, **kw)]
 
 
 def _blob(center, right, fwd, radii, color, **kw) -> Ellipsoid:
@@ -124,6 +131,11 @@ class GaitState:
 
 
 STANCE = 0.6  # stance fraction of a gait cycle
+STRIDE = 0.60  # stride length / height (longer strides with straight legs look unnatural to the detector)
+SHADING = (0.42, 0.5, 0.12, 0.25)  # ambient, sun, sky, grazing darkening
+ARM_ABDUCT_DEG = (7.0, 9.0)  # walking, standing
+FEET_APART = (0.045, 0.055)  # foot centre from the body's midline / height: walking, standing
+FACE = True
 
 
 def _foot_track(c: float, stride: float) -> tuple[float, float, float]:
@@ -155,7 +167,7 @@ def body_ellipsoids(height_m: float, outfit: Outfit, state: GaitState, bob_m: fl
     right = np.cross(fwd, [0, 0, 1.0])
     up = np.array([0, 0, 1.0])
     base = np.array([state.position[0], state.position[1], 0.0])
-    stride = 0.72 * H
+    stride = STRIDE * H
     thigh, shin, ankle_h = 0.245 * H, 0.246 * H, 0.039 * H
     hip_z = thigh + shin + ankle_h
     if state.walking:
@@ -174,7 +186,7 @@ def body_ellipsoids(height_m: float, outfit: Outfit, state: GaitState, bob_m: fl
     pelvis = base + right * lateral + up * (hip_z - drop)
     out: list[Ellipsoid] = []
     sides = (-1.0, 1.0)  # left, right
-    foot_width = 0.045 * H if state.walking else 0.055 * H
+    foot_width = (FEET_APART[0] if state.walking else FEET_APART[1]) * H
     for k, sgn in enumerate(sides):
         rel, lift, pitch = feet[k]
         hip = pelvis + right * sgn * 0.052 * H
@@ -195,45 +207,68 @@ def body_ellipsoids(height_m: float, outfit: Outfit, state: GaitState, bob_m: fl
         A = np.column_stack([right * 0.029 * H, sole_dir * 0.082 * H, shoe_up * 0.04 * H])
         out.append(Ellipsoid(shoe_c, A, outfit.shoes, clip_ground=True, part="shoe"))
         knee = _knee(hip, ankle, thigh, shin, fwd)
-        out.append(_limb(knee, ankle, 0.034 * H, 0.036 * H, right, outfit.trousers, cloth=0.05, part="shin"))
-        out.append(_limb(hip, knee, 0.048 * H, 0.052 * H, right, outfit.trousers, cloth=0.05, part="thigh"))
-    # pelvis and torso (shirt above the belt, trousers below)
-    belt = pelvis[2] + 0.055 * H
-    out.append(_blob(pelvis + up * 0.02 * H, right, fwd, (0.100 * H, 0.064 * H, 0.080 * H), outfit.shirt,
-                     color_below=outfit.trousers, split_z=belt, cloth=0.04, part="pelvis"))
-    chest_c = pelvis + up * (0.175 * H)
-    out.append(_blob(chest_c, right, fwd, (0.100 * H, 0.062 * H, 0.14 * H), outfit.shirt, cloth=0.05, part="chest"))
+        out += _tapered(knee, ankle, 0.037 * H, 0.028 * H, right, outfit.trousers, part="shin")
+        out += _tapered(hip, knee, 0.056 * H, 0.040 * H, right, outfit.trousers, part="thigh")
+    # torso: pelvis, waist, chest, shoulders (shirt above the belt, trousers below)
+    lean = fwd * (0.02 * H if state.walking else 0.0)  # the upper body leans slightly forwards
+    belt = pelvis[2] + 0.05 * H
+    out.append(_blob(pelvis + up * 0.015 * H, right, fwd, (0.104 * H, 0.064 * H, 0.075 * H), outfit.shirt,
+                     color_below=outfit.trousers, split_z=belt, part="pelvis"))
+    out.append(_blob(pelvis + up * 0.105 * H + 0.4 * lean, right, fwd, (0.090 * H, 0.058 * H, 0.085 * H),
+                     outfit.shirt, part="waist"))
+    out.append(_blob(pelvis + up * 0.205 * H + 0.8 * lean, right, fwd, (0.108 * H, 0.064 * H, 0.095 * H),
+                     outfit.shirt, part="chest"))
     shoulder_z = pelvis[2] + (0.818 - 0.53) * H
-    girdle = np.array([pelvis[0], pelvis[1], shoulder_z - 0.025 * H])
-    out.append(_blob(girdle, right, fwd, (0.128 * H, 0.055 * H, 0.042 * H), outfit.shirt, cloth=0.04,
-                     part="shoulders"))
+    neck_base = np.array([pelvis[0], pelvis[1], shoulder_z]) + lean
     for k, sgn in enumerate(sides):
-        sh = np.array([pelvis[0], pelvis[1], shoulder_z - 0.03 * H]) + right * sgn * 0.108 * H
+        sh = neck_base - up * 0.035 * H + right * sgn * 0.106 * H
         swing = arm[k]
-        abduct = math.radians(5)
+        abduct = math.radians(ARM_ABDUCT_DEG[0] if state.walking else ARM_ABDUCT_DEG[1])
         dir_up = _rot(_rot(-up, fwd, -sgn * abduct), right, swing)  # upper arm direction
-        elbow = sh + dir_up * 0.17 * H
-        bend = math.radians(12) + max(swing, 0) * 0.8
+        elbow = sh + dir_up * 0.172 * H
+        bend = math.radians(14) + max(swing, 0) * 0.9
         dir_fore = _rot(dir_up, right, bend)
         wrist = elbow + dir_fore * 0.146 * H
-        sleeve = outfit.shirt
-        out.append(_limb(sh, elbow, 0.030 * H, 0.032 * H, right, sleeve, cloth=0.04, part="upper_arm"))
+        out += _tapered(sh, elbow, 0.032 * H, 0.026 * H, right, outfit.shirt, part="upper_arm")
         fore_col = outfit.shirt if outfit.long_sleeves else outfit.skin
-        out.append(_limb(elbow, wrist, 0.022 * H, 0.024 * H, right, fore_col, part="forearm"))
-        hand_end = wrist + dir_fore * 0.075 * H
-        out.append(_limb(wrist, hand_end, 0.012 * H, 0.024 * H, right, outfit.skin, extend=0.1, part="hand"))
+        out += _tapered(elbow, wrist, 0.025 * H, 0.018 * H, right, fore_col, part="forearm")
+        hand_end = wrist + dir_fore * 0.08 * H
+        out.append(_limb(wrist, hand_end, 0.013 * H, 0.026 * H, right, outfit.skin, extend=0.1, part="hand"))
     # neck, head, hair: the top of the hair is at H - drop
     top = H - drop
     head_half = 0.062 * H
     hair = outfit.hair_m
-    head_c = np.array([pelvis[0], pelvis[1], top - hair - head_half]) + fwd * 0.008 * H
-    out.append(_limb(head_c - up * 0.10 * H, head_c - up * 0.03 * H, 0.031 * H, 0.033 * H, right, outfit.skin,
-                     part="neck"))
+    head_c = np.array([pelvis[0], pelvis[1], top - hair - head_half]) + fwd * 0.008 * H + lean
+    out.append(_limb(head_c - up * 0.095 * H - fwd * 0.01 * H, head_c - up * 0.03 * H, 0.032 * H, 0.034 * H,
+                     right, outfit.skin, part="neck"))
     out.append(_blob(head_c, right, fwd, (0.042 * H, 0.053 * H, head_half), outfit.skin, part="head"))
+    if FACE:
+        out += _face(head_c, right, fwd, H, outfit)
     hair_c = head_c - fwd * 0.012 * H + up * 0.025 * H  # covers the top and the back, not the face
     hz = top - hair_c[2]
-    out.append(_blob(hair_c, right, fwd, (0.042 * H + hair * 0.8, 0.053 * H + hair * 0.5, hz), outfit.hair,
-                     cloth=0.08, part="hair"))
+    out.append(_blob(hair_c, right, fwd, (0.042 * H + hair * 0.8, 0.053 * H + hair * 0.5, hz), outfit.hair, part="hair"))
+    return out
+
+
+def _face(head_c, right, fwd, H, outfit: Outfit) -> list[Ellipsoid]:
+    """Eyes, brows, nose, mouth and ears: small ellipsoids just proud of the head's surface."""
+    up = np.array([0, 0, 1.0])
+    skin = np.asarray(outfit.skin, float)
+    dark = tuple(0.35 * skin)
+    out = []
+    front = 0.053 * H
+    for sgn in (-1, 1):
+        out.append(_blob(head_c + fwd * front * 0.86 + right * sgn * 0.017 * H + up * 0.008 * H, right, fwd,
+                         (0.008 * H, 0.004 * H, 0.004 * H), (40, 35, 35), part="eye"))
+        out.append(_blob(head_c + fwd * front * 0.86 + right * sgn * 0.018 * H + up * 0.017 * H, right, fwd,
+                         (0.011 * H, 0.004 * H, 0.003 * H), tuple(0.6 * np.asarray(outfit.hair, float) + 0.4 * skin * 0.4),
+                         part="brow"))
+        out.append(_blob(head_c + right * sgn * 0.041 * H - fwd * 0.004 * H, right, fwd,
+                         (0.006 * H, 0.012 * H, 0.017 * H), tuple(0.9 * skin), part="ear"))
+    out.append(_blob(head_c + fwd * front * 0.98 - up * 0.006 * H, right, fwd, (0.006 * H, 0.01 * H, 0.013 * H),
+                     outfit.skin, part="nose"))
+    out.append(_blob(head_c + fwd * front * 0.8 - up * 0.03 * H, right, fwd, (0.012 * H, 0.006 * H, 0.003 * H),
+                     dark, part="mouth"))
     return out
 
 
@@ -292,13 +327,10 @@ def raycast(center: np.ndarray, ray_planes: tuple[np.ndarray, np.ndarray, np.nda
         base = np.tile(np.asarray(e.color, np.float32), (len(sh), 1))
         if e.color_below is not None:
             base[p[:, 2] < e.split_z] = np.asarray(e.color_below, np.float32)
-        lam = 0.42 + 0.5 * np.clip(n @ sun, 0, None) + 0.12 * (n[:, 2] + 1) / 2
+        amb, dif, sky, graze = SHADING
+        lam = amb + dif * np.clip(n @ sun, 0, None) + sky * (n[:, 2] + 1) / 2
         view = -dvec / np.linalg.norm(dvec, axis=1, keepdims=True)
-        rim = 1.0 - 0.25 * (1 - np.clip(np.einsum("ij,ij->i", n, view), 0, 1)) ** 2  # darker at grazing
-        tex = 1.0
-        if e.cloth:
-            tex = 1 + e.cloth * (np.sin(uvw[:, 2] * 9.0 + 3 * np.sin(uvw[:, 0] * 5)) * 0.6
-                                 + np.sin(uvw[:, 0] * 23 + uvw[:, 1] * 17) * 0.4)
+        rim = 1.0 - graze * (1 - np.clip(np.einsum("ij,ij->i", n, view), 0, 1)) ** 2  # darker at grazing
         zbuf[y0:y1, x0:x1][iy, ix] = sh
-        color[y0:y1, x0:x1][iy, ix] = base * (lam * rim * tex)[:, None]
+        color[y0:y1, x0:x1][iy, ix] = base * (lam * rim)[:, None]
     return color, np.isfinite(zbuf)
