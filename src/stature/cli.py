@@ -4,9 +4,13 @@ stderr and exit code 2; no output file is left half-written."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
-from .errors import UserError
+# before numpy loads: BLAS threads only fight the decoder and the detector for the two cores
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from .errors import UserError  # noqa: E402
 
 
 def _positive_float(text: str) -> float:
