@@ -221,10 +221,18 @@ def _measure(server: Server, web_media, calibration_id: str, **fields) -> str:
 
 
 @pytest.fixture(scope="module")
-def measurement(slow_server, web_media, calibration):
-    job = slow_server.wait("measurement", _measure(slow_server, web_media, calibration["id"], motion="on"))
-    assert job["status"] == "done", job
-    return job
+def measurement_pair(slow_server, web_media, calibration):
+    """Two measurements of the same video, submitted together: they run side by side."""
+    ids = [_measure(slow_server, web_media, calibration["id"], motion=motion) for motion in ("on", "mog2")]
+    jobs = [slow_server.wait("measurement", job_id) for job_id in ids]
+    for job in jobs:
+        assert job["status"] == "done", job
+    return jobs
+
+
+@pytest.fixture(scope="module")
+def measurement(measurement_pair):
+    return measurement_pair[0]
 
 
 @pytest.mark.slow
@@ -299,14 +307,13 @@ def test_hand_marked_points_on_a_measurement(slow_server, web_media, measurement
 
 
 @pytest.mark.slow
-def test_two_jobs_at_once_do_not_disturb_each_other(slow_server, web_media, calibration, measurement):
-    first = _measure(slow_server, web_media, calibration["id"], motion="mog2")
-    second = _measure(slow_server, web_media, calibration["id"], motion="mog2")
-    a, b = slow_server.wait("measurement", first), slow_server.wait("measurement", second)
-    assert a["status"] == b["status"] == "done", (a, b)
+def test_two_jobs_at_once_do_not_disturb_each_other(measurement_pair):
+    a, b = measurement_pair
     assert a["started"] < b["finished"] and b["started"] < a["finished"]  # they ran side by side
-    assert a["result"]["people"] == b["result"]["people"] == measurement["result"]["people"]
+    assert a["params"]["motion"] == b["params"]["motion"] == "mog2"  # "on" is mog2, the CLI's default
+    assert a["result"]["people"] == b["result"]["people"]
     assert a["result"]["per_frame"] == b["result"]["per_frame"]
+    assert a["result"]["people"] and a["id"] != b["id"]
 
 
 @pytest.mark.slow
