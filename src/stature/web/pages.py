@@ -76,13 +76,18 @@ def _started(kind: str, job_id: str):
     return redirect(page, code=303)
 
 
-@pages.get("/calibrations/<job_id>")
-def calibration(job_id: str):
+def _job_page(kind: str, job_id: str) -> tuple[Service, dict, dict]:
+    """(service, job, the template context every job page has), or 404."""
     svc = service()
-    job = svc.store.get(job_id, "calibration")
+    job = svc.store.get(job_id, kind)
     if job is None:
         abort(404)
-    context = {"job": job, "view": svc.view(job, full=False)}
+    return svc, job, {"job": job, "view": svc.view(job, full=False)}
+
+
+@pages.get("/calibrations/<job_id>")
+def calibration(job_id: str):
+    _, job, context = _job_page("calibration", job_id)
     if job["status"] == "done":
         cal = job["result"]
         context.update(chart=calibration_chart(cal), rules=rule_table(cal), camera=camera_summary(cal), cal=cal)
@@ -118,12 +123,8 @@ def measure_submit():
 
 @pages.get("/measurements/<job_id>")
 def measurement(job_id: str):
-    svc = service()
-    job = svc.store.get(job_id, "measurement")
-    if job is None:
-        abort(404)
-    context = {"job": job, "view": svc.view(job, full=False),
-               "calibration": svc.store.get(job["calibration_id"] or "", "calibration")}
+    svc, job, context = _job_page("measurement", job_id)
+    context["calibration"] = svc.store.get(job["calibration_id"] or "", "calibration")
     if job["status"] == "done":
         result = job["result"]
         context.update(

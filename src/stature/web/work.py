@@ -109,17 +109,17 @@ def draw_people(frame, rows: list[dict]):
     import cv2
 
     out = frame.copy()
-    scale = max(0.4, out.shape[0] / 720.0)
+    scale = max(1.0, out.shape[0] / 540.0)
     for row in rows:
         x1, y1, x2, y2 = (int(round(v)) for v in row["box"])
         color = _color(row["id"])
         cv2.rectangle(out, (x1, y1), (x2, y2), color, max(1, int(2 * scale)))
         height = row.get("height_m")
         label = f"#{row['id']} {height:.2f} m" if height is not None else f"#{row['id']}"
-        (tw, th), base = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.6 * scale, 1)
+        (tw, th), base = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.5 * scale, max(1, int(scale)))
         ty = max(th + base, y1)
         cv2.rectangle(out, (x1, ty - th - base), (x1 + tw + 4, ty), color, -1)
-        cv2.putText(out, label, (x1 + 2, ty - base), cv2.FONT_HERSHEY_SIMPLEX, 0.6 * scale, (255, 255, 255),
+        cv2.putText(out, label, (x1 + 2, ty - base), cv2.FONT_HERSHEY_SIMPLEX, 0.5 * scale, (255, 255, 255),
                     max(1, int(scale)), cv2.LINE_AA)
     return out
 
