@@ -17,13 +17,25 @@ sub-pixel centres ``i + (k + 0.5) / ss - 0.5`` and box-averaging, which has no h
 The static background (a textured ground plane, a wall with a hedge and windows at the far end,
 sky above) is ray-cast per sub-pixel with mip-mapped periodic textures, once per scene.
 
-Truth is returned as plain JSON-able dicts (see :func:`render_marker_video`).
+Truth is returned as plain JSON-able dicts (see :func:`render_marker_video`, :func:`render_people_video`).
+What the people truth means (bodies: synth_body.py):
+
+- ``height_m`` / ``head_top_world``: the highest point of the hair now. Standing: exactly the
+  person's ``standing_height_m``; walking: up to ``bob_m`` (4 cm) lower at double support.
+- ``sole_world`` is the ground point *under the head top*, ``sole_px`` its pixel. It is not the
+  lowest pixel of the silhouette: the shoes reach ~0.05 H behind and ~0.11 H in front of the
+  ankle and sit ~0.05 H to each side, so the silhouette's bottom (``silhouette_bottom_px``) is the
+  near edge of the nearer shoe, several pixels below ``sole_px`` (a ground point 0.1-0.2 m nearer
+  the camera).
+- ``silhouette_top_px`` / ``silhouette_bottom_px``: extremes of the rendered outline along the
+  image direction of the vertical at the person, sub-pixel; from above, the top is the far side
+  of the hair, within ~0.5 px of ``head_top_px`` for the catalogue's cameras.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -293,7 +305,7 @@ def _render_background(stage: Stage) -> np.ndarray:
         ground = t_g < t_w
         zw = C[2] + t_w * dz
         wall = ~ground & np.isfinite(t_w) & (zw >= 0) & (zw <= look.wall_height_m)
-        col = _sky(d, sun)
+        col = _sky(d)
         if np.any(ground):
             tg = np.where(ground, t_g, 1.0)
             gx = C[0] + tg * d[..., 0]
@@ -302,7 +314,7 @@ def _render_background(stage: Stage) -> np.ndarray:
             lev = np.log2(np.maximum(foot / TEXEL_M, 1e-6))
             g = _sample_mip(gpyr, gx / TEXEL_M, gy / TEXEL_M, lev, wrap_v=True)
             g *= 0.62 + 0.38 * max(sun[2], 0.0)
-            g = _haze(g, tg, col)
+            g = _haze(g, tg)
             col = np.where(ground[..., None], g, col)
         if np.any(wall):
             tw = np.where(wall, t_w, 1.0)
@@ -313,13 +325,13 @@ def _render_background(stage: Stage) -> np.ndarray:
             wz = (look.wall_height_m - np.clip(px[..., 2], 0, look.wall_height_m)) / TEXEL_M
             wc = _sample_mip(wpyr, along / TEXEL_M, wz, lev, wrap_v=False)
             wc *= 0.55 + 0.45 * max(float(-fwd @ sun), 0.0) + 0.1
-            wc = _haze(wc, tw, col)
+            wc = _haze(wc, tw)
             col = np.where(wall[..., None], wc, col)
         out[r0:r1] = cv2.resize(col.astype(np.float32), (cw, r1 - r0), interpolation=cv2.INTER_AREA)
     return out
 
 
-def _sky(d: np.ndarray, sun: np.ndarray) -> np.ndarray:
+def _sky(d: np.ndarray) -> np.ndarray:
     elev = np.clip(d[..., 2], -0.2, 1.0)[..., None]
     horizon = np.array([225, 215, 200], np.float32)
     zenith = np.array([205, 150, 95], np.float32)
@@ -327,7 +339,7 @@ def _sky(d: np.ndarray, sun: np.ndarray) -> np.ndarray:
     return (horizon * (1 - a) + zenith * a).astype(np.float32)
 
 
-def _haze(color: np.ndarray, dist: np.ndarray, sky: np.ndarray) -> np.ndarray:
+def _haze(color: np.ndarray, dist: np.ndarray) -> np.ndarray:
     a = (1 - np.exp(-dist / 90.0))[..., None].astype(np.float32)
     return color * (1 - a) + np.array([215, 210, 205], np.float32) * a
 
@@ -671,6 +683,7 @@ def render_marker_frames(stage: Stage, sweep: MarkerSweep, seed: int = 0):
     cam = stage.camera
     foot = stage.center[:2]
     photo = Photometry(stage.look, sweep.n_frames, cam.image_size, seed)
+    fwd, _ = stage.forward_right()
     for i in range(sweep.n_frames):
         pose = marker_pose(xy[i], foot, yaw[i], sweep.margin_m, sweep.size_m, sweep.on_floor)
         canvas = stage.background.copy()
@@ -685,6 +698,7 @@ def render_marker_frames(stage: Stage, sweep: MarkerSweep, seed: int = 0):
             "frame": i,
             "ground_xy": [float(xy[i][0]), float(xy[i][1])],
             "ground_distance_m": float(np.linalg.norm(xy[i] - foot)),
+            "forward_m": float((xy[i] - foot) @ fwd[:2]),
             "yaw_offset_deg": float(yaw[i]),
             "corners_world": corners3.tolist(),
             "corners_px": [[None, None] if np.any(np.isnan(p)) else [float(p[0]), float(p[1])] for p in px],
@@ -704,7 +718,8 @@ def render_marker_video(path: str, camera: Camera, marker_size_m: float = 0.236,
 
         {"kind": "marker", "image_size", "fps", "n_frames", "camera": Camera.to_dict(),
          "marker": {"size_m", "margin_m", "dictionary", "marker_id", "on_floor"},
-         "frames": [{"frame", "ground_xy", "ground_distance_m", "yaw_offset_deg",
+         "frames": [{"frame", "ground_xy" (marker centre's ground point), "ground_distance_m" (from
+                     the camera's foot), "forward_m" (along its horizontal view), "yaw_offset_deg",
                      "corners_world": 4x[x,y,z], "corners_px": 4x[x,y] (TL, TR, BR, BL; None when
                      behind/far outside), "in_frame": all corners >= 1 px inside, "light"}]}
     """
@@ -970,7 +985,8 @@ def _person_truth(stage: Stage, spec: PersonSpec, idx: int, state, ellipsoids, i
         "walking": bool(state.walking),
         "head_top_world": top3.tolist(),
         "sole_world": sole3.tolist(),
-        "ground_distance_m": float((sole3[:2] - stage.center[:2]) @ fwd[:2]),
+        "ground_distance_m": float(np.linalg.norm(sole3[:2] - stage.center[:2])),
+        "forward_m": float((sole3[:2] - stage.center[:2]) @ fwd[:2]),
         "head_top_px": _px_or_none(px[0]),
         "sole_px": _px_or_none(px[1]),
         "feet_world": [e.center.tolist() for e in ellipsoids if e.part == "shoe"],
@@ -1058,7 +1074,8 @@ def render_people_video(path: str, scene: Scene) -> dict:
          "people": [{"id", "standing_height_m", "grey_hair", "walking"}],
          "frames": [{"frame", "light", "people": [{
              "id", "standing_height_m", "height_m" (head top above the ground now), "walking",
-             "head_top_world", "sole_world" (ground point under the head top), "ground_distance_m",
+             "head_top_world", "sole_world" (ground point under the head top), "ground_distance_m"
+                 (of the sole point from the camera's foot), "forward_m" (along its horizontal view),
              "head_top_px", "sole_px" (Camera.project of those two points),
              "silhouette_top_px", "silhouette_bottom_px" (extremes of the rendered silhouette along
                  the image direction of the vertical, sub-pixel, occlusion ignored),

@@ -66,9 +66,6 @@ class Ellipsoid:
         n = float(np.linalg.norm(g))
         return float(self.center[2] + n), self.center + self.A @ (g / n)
 
-    def bound_radius(self) -> float:
-        return float(np.linalg.norm(self.A, axis=0).max())
-
 
 def _limb(p: np.ndarray, q: np.ndarray, r_side: float, r_depth: float, side_dir: np.ndarray, color,
           extend: float = 0.35, **kw) -> Ellipsoid:
