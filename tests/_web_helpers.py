@@ -17,7 +17,12 @@ import uuid
 
 import pytest
 
-_NO_PROXY = urllib.request.build_opener(urllib.request.ProxyHandler({}))
+class _NoRedirect(urllib.request.HTTPRedirectHandler):
+    def redirect_request(self, *args, **kwargs):
+        return None  # the tests look at redirects themselves
+
+
+_OPENER = urllib.request.build_opener(urllib.request.ProxyHandler({}), _NoRedirect())
 
 
 class Server:
@@ -79,7 +84,7 @@ class Server:
                 timeout: float = 120.0) -> tuple[int, bytes, dict]:
         req = urllib.request.Request(self.url + path, data=body, method=method, headers=headers or {})
         try:
-            with _NO_PROXY.open(req, timeout=timeout) as response:
+            with _OPENER.open(req, timeout=timeout) as response:
                 return response.status, response.read(), dict(response.headers)
         except urllib.error.HTTPError as err:
             return err.code, err.read(), dict(err.headers)

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 import pytest
 
-from _web_helpers import Server, files_under, web_media  # noqa: F401  (web_media is a fixture)
+from _web_helpers import Server, files_under, multipart, web_media  # noqa: F401  (web_media is a fixture)
 from stature.web.forms import FormError, display_name, motion, sniff_container
 from stature.web.store import INTERRUPTED, Store, new_job_id
 
@@ -80,6 +80,11 @@ def server(tmp_path_factory):
 @pytest.fixture(scope="module")
 def tiny_video(tmp_path_factory) -> bytes:
     return _tiny_video(str(tmp_path_factory.mktemp("tiny") / "tiny.avi"))
+
+
+def _form(fields: dict, video: bytes) -> tuple[bytes, dict]:
+    body, content_type = multipart(fields, {"video": ("v.avi", video)})
+    return body, {"Content-Type": content_type, "Accept": "text/html"}
 
 
 def _still_up(server: Server) -> None:
@@ -150,7 +155,17 @@ def test_upload_named_escape_writes_nothing_outside_the_data_dir(server, tiny_vi
     assert stored == [os.path.join("jobs", body["id"], "input.avi")]
     # the tiny video has no marker in it: the job fails with a plain message, the server stays up
     assert job["status"] == "failed" and job["error"] and "\n" not in job["error"]
+    status, page = server.get(f"/calibrations/{body['id']}")
+    assert status == 200 and b'href="/calibrate">Start a new calibration' in page
     _still_up(server)
+
+
+def test_the_form_pages_work_without_javascript(server, tiny_video):
+    status, page = server.post("/calibrate", {"marker_size": "huge"}, {"video": ("cal.avi", tiny_video)},
+                               headers={"Accept": "text/html"})
+    assert status == 400 and b"marker_size must be a number" in page and b'value="huge"' in page
+    status, _, headers = server.request("POST", "/calibrate", *_form({"marker_size": "0.2"}, tiny_video))
+    assert status == 303 and re.search(r"/calibrations/[0-9a-f]{16}$", headers["Location"])
 
 
 def test_unknown_ids_and_paths_are_json_404(server):
