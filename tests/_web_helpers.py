@@ -159,6 +159,15 @@ def web_media(tmp_path_factory) -> dict:
     stops. ``{"marker", "people"}``: video paths; ``marker_truth``: the sweep's truth (marker size,
     margin, dictionary, id); ``people_truth``: per-frame truth of the people video (head-top and
     sole pixels...); ``people_heights``: the true standing heights."""
+    if "scene" not in _MEDIA:  # both web test modules import this fixture: render once
+        _MEDIA["scene"] = _render_web_scene(str(tmp_path_factory.mktemp("web-media")))
+    return _MEDIA["scene"]
+
+
+_MEDIA: dict = {}
+
+
+def _render_web_scene(folder: str) -> dict:
     from stature import synth
     from stature.camera import Camera
 
@@ -166,7 +175,7 @@ def web_media(tmp_path_factory) -> dict:
     walker = synth.PersonSpec(1.78, ((5.0, -3.6), (5.0, 0.0)), speed_mps=1.4, stay_at_end=True)
     scene = synth.Scene("web", camera, fps=15.0, marker=synth.MarkerSweep(n_frames=60), people=(walker,),
                         people_frames=45, seed=4)
-    out = synth.render_scene(scene, str(tmp_path_factory.mktemp("web-media")))
+    out = synth.render_scene(scene, folder)
     truth = out["truth_data"]
     return {"marker": out["calibration"], "people": out["people"], "marker_truth": truth["calibration"],
             "people_truth": truth["people"],
