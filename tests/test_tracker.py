@@ -87,3 +87,29 @@ def test_box_overlaps():
     b = np.array([[5, 0, 15, 10], [2, 2, 4, 4], [20, 20, 30, 30]])
     np.testing.assert_allclose(box_iou(a, b), [[1 / 3, 0.04, 0]])
     np.testing.assert_allclose(overlap_ratio(a, b), [[0.5, 1.0, 0]])
+
+
+def test_unreliable_detections_hold_the_track_on_its_prediction():
+    t = Tracker(min_hits=1)
+    for f in range(10):
+        box, pos = _person(0.05 * f, 5)
+        t.update(f, box[None], pos[None], 0.6)
+    box, pos = _person(0.5, 5)
+    keys = t.update(10, box[None], (pos + [0.0, 0.4])[None], 0.9, reliable=[False])
+    assert t.public_id(keys[0]) == 1
+    assert abs(t.tracks[0].pos[1] - 5.0) < 0.02  # the rough position did not move it
+    keys = t.update(11, box[None], pos[None], 0.6, reliable=[False])
+    other, other_pos = _person(-2.0, 7)
+    keys = t.update(12, other[None], other_pos[None], 0.6, reliable=[False])
+    assert keys[0] == UNMATCHED  # starts no track
+
+
+def test_fragments_of_one_walker_are_joined():
+    t = Tracker(min_hits=2, max_gap=3)
+    frames = [[_person(-1.0 + 0.05 * f, 5)] for f in range(20)] + [[] for _ in range(10)] + \
+             [[_person(-1.0 + 0.05 * f, 5)] for f in range(30, 50)] + \
+             [[_person(3.0, 9.0)] for _ in range(10)]  # someone else, elsewhere
+    _run(t, frames)
+    assert [tr.id for tr in t.finish()] == [1, 2, 3]
+    assert t.fragments(max_gap=15) == {2: 1}
+    assert t.fragments(max_gap=5) == {}

@@ -30,7 +30,8 @@ PLAUSIBLE_M = (0.4, 2.6)  # a per-frame height outside this is a failed measurem
 FOOT_HALF_LENGTH = 0.082
 FOOT_HALF_BREADTH = 0.029
 FOOT_AHEAD = 0.0325
-WALKING_MPS = 0.3  # slower: standing, taken to face the camera
+WALKING_MPS = 0.3
+GATE_PX = 12.0  # how far (pixels) a sole may jump between frames (a foot lost, a foot found)  # slower: standing, taken to face the camera
 
 
 class HeightMeter:
@@ -61,11 +62,14 @@ class HeightMeter:
 
     def positions(self, sole_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tracking positions of soles (N, 2) and their gates: ground metres with a camera (gate
-        0.6 m), else the sole pixel itself (gate: a third of the frame's height / 10)."""
+        0.6 m, or what GATE_PX pixels of sole error make of it far away), else the sole pixel itself
+        (gate: a thirtieth of the frame's height)."""
         sole_px = np.asarray(sole_px, float).reshape(-1, 2)
         if self.camera is not None:
             g = self.camera.ground_points(sole_px)[:, :2]
-            return g, np.full(len(g), 0.6)
+            off = self.camera.ground_points(sole_px - np.array([0.0, GATE_PX]))[:, :2]
+            spread = np.nan_to_num(np.linalg.norm(off - g, axis=1), nan=0.0)
+            return g, np.maximum(0.6, spread)
         return sole_px.copy(), np.full(len(sole_px), self.image_height / 30.0)
 
     def sole_under_head(self, sole_px: np.ndarray, heading_xy: np.ndarray, height_m: np.ndarray) -> np.ndarray:
@@ -88,6 +92,12 @@ class HeightMeter:
         moved = ground + reach[:, None] * away
         out = self.camera.project(np.c_[moved, np.zeros(len(moved))])
         return np.where(np.isfinite(ground), out, sole_px)
+
+    def plausible_box(self, box: np.ndarray, heights_m=(1.0, 2.3)) -> bool:
+        """Could this box (xyxy) be a whole person standing where its bottom is?"""
+        x = (box[0] + box[2]) / 2
+        h, in_range, _ = self.measure(np.array([[x, box[1]]]), np.array([[x, box[3]]]))
+        return bool(in_range[0] and heights_m[0] <= h[0] <= heights_m[1])
 
     # ------------------------------------------------------------------ heights
     def measure(self, head_px: np.ndarray, sole_px: np.ndarray):

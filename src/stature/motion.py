@@ -239,8 +239,8 @@ def bootstrap_background(frames: Iterable[np.ndarray], people_boxes: Iterable[np
 
     ``people_boxes`` (one (N, 4) array per frame, e.g. from the person detector) are left out of
     the median, enlarged by ``pad`` of their size, so that a person who lingers in a place for
-    most of the samples does not stay in the background. Pixels covered in every sample fall back
-    to the plain median."""
+    most of the samples does not stay in the background. Where a person stood in every sample, they
+    are painted out (:func:`remove_still_people`)."""
     stack = np.stack([np.asarray(f) for f in frames]).astype(np.float32)
     if len(stack) == 0:
         raise ValueError("bootstrap_background needs at least one frame")
@@ -252,8 +252,37 @@ def bootstrap_background(frames: Iterable[np.ndarray], people_boxes: Iterable[np
         for x0, y0, x1, y1 in _clip_boxes(enlarge_boxes(np.asarray(boxes, float).reshape(-1, 4), pad), stack.shape[1:]):
             masked[i, y0:y1, x0:x1] = np.nan
     med = _nan_median0(masked)
-    med = np.where(np.isnan(med), plain, med)
-    return np.clip(med + 0.5, 0, 255).astype(np.uint8)
+    never_seen = np.isnan(med).any(axis=2)
+    out = np.clip(np.where(np.isnan(med), plain, med) + 0.5, 0, 255).astype(np.uint8)
+    if never_seen.any():
+        boxes = np.asarray(list(people_boxes)[-1], float).reshape(-1, 4)
+        out = remove_still_people(out, boxes, never_seen)
+    return out
+
+
+def remove_still_people(background: np.ndarray, boxes: np.ndarray, never_seen: np.ndarray) -> np.ndarray:
+    """Paint out the people who never moved during the bootstrap (their place was never seen
+    empty): each one is cut out of the background by GrabCut inside their box, and the hole is
+    inpainted from the scene around it. Pixels of their box that were seen empty are kept."""
+    out = background.copy()
+    h, w = never_seen.shape
+    for box in boxes:
+        x0, y0, x1, y1 = box
+        bw, bh = x1 - x0, y1 - y0
+        rx0, ry0 = int(max(0, x0 - 0.3 * bw)), int(max(0, y0 - 0.15 * bh))
+        rx1, ry1 = int(min(w, x1 + 0.3 * bw)), int(min(h, y1 + 0.15 * bh))
+        if never_seen[int(max(0, y0)):int(y1), int(max(0, x0)):int(x1)].mean() < 0.5 or rx1 - rx0 < 8 or ry1 - ry0 < 8:
+            continue
+        roi = np.ascontiguousarray(out[ry0:ry1, rx0:rx1])
+        rect = (int(max(0, x0 - rx0 - 0.05 * bw)), int(max(0, y0 - ry0 - 0.05 * bh)),
+                int(min(rx1 - rx0 - 1, 1.1 * bw)), int(min(ry1 - ry0 - 1, 1.1 * bh)))
+        gc = np.zeros(roi.shape[:2], np.uint8)
+        cv2.grabCut(roi, gc, rect, np.zeros((1, 65)), np.zeros((1, 65)), 3, cv2.GC_INIT_WITH_RECT)
+        person = ((gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)).astype(np.uint8)
+        hole = cv2.dilate(person, np.ones((5, 5), np.uint8)) & never_seen[ry0:ry1, rx0:rx1]
+        filled = cv2.inpaint(roi, hole, 3, cv2.INPAINT_TELEA)
+        out[ry0:ry1, rx0:rx1] = np.where(hole[..., None] > 0, filled, roi)
+    return out
 
 
 def noise_variance(frames, background: np.ndarray, people_boxes=None, quantile: float = 0.75,

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .calibration import Calibration
+from .candidates import Candidate, detect_people, motion_blobs
 from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import bootstrap_background, enlarge_boxes, make_motion, noise_variance
@@ -38,6 +39,7 @@ class MeasureOptions:
     detector_every: int = 1
     min_score: float = 0.2  # detector: low scores kept, gated by foreground
     confident_score: float = 0.5
+    confirm_score: float = 0.3  # a person must reach this detector score at least once
     min_foreground: float = 0.35  # share of the box core that must be person pixels (low scores)
     min_foreground_confident: float = 0.15
     bootstrap_samples: int = 15
@@ -47,14 +49,6 @@ class MeasureOptions:
     max_gap_s: float = 1.0
     min_seen_s: float = 0.5  # a track seen for less time is no person
     join_gap_s: float = 2.5  # a track starting this soon where an ended one was heading continues it
-
-
-@dataclass
-class Candidate:
-    box: np.ndarray
-    score: float
-    silhouette: object | None = None
-    reason: str = ""
 
 
 def measure_video(video_path: str, calibration: Calibration, options: MeasureOptions | None = None,
@@ -88,7 +82,7 @@ def measure_video(video_path: str, calibration: Calibration, options: MeasureOpt
                 mask = motion.apply(normal)
                 background = motion.background()
             with timer("detector"):
-                candidates = _candidates(frame, index, detector, tracker, opts)
+                candidates = _candidates(frame, mask, index, detector, tracker, meter, opts)
             with timer("silhouette"):
                 candidates = _measure_silhouettes(normal, mask, background, candidates, meter, opts)
             with timer("tracker"):
@@ -107,7 +101,8 @@ def measure_video(video_path: str, calibration: Calibration, options: MeasureOpt
             annotator.close(ok)
     tracker.finish()
     records, tracks = join_fragments(recorder.people, tracker.fragments(max_gap=round(opts.join_gap_s * fps)))
-    people = summarise_people(records, tracks, fps, min_seen=max(opts.min_hits + 1, round(opts.min_seen_s * fps)))
+    people = summarise_people(records, tracks, fps, min_seen=max(opts.min_hits + 1, round(opts.min_seen_s * fps)),
+                              min_score=opts.confirm_score)
     return build_result(str(video_path), n_frames, fps, source.info.size, meter.method,
                         meter.rule if meter.method == "rule" else None, opts.motion, people, records,
                         timer.per_frame_ms(n_frames))
@@ -131,12 +126,14 @@ def _bootstrap(source: VideoSource, detector, opts: MeasureOptions) -> tuple[np.
     return background, noise_variance(frames, background, boxes)
 
 
-def _candidates(frame, index, detector, tracker: Tracker, opts: MeasureOptions) -> list[Candidate]:
-    """Person boxes: the detector's on its frames, the live tracks' predictions in between."""
+def _candidates(frame, mask, index, detector, tracker: Tracker, meter: HeightMeter, opts) -> list[Candidate]:
+    """Person boxes: the detector's on its frames (the live tracks' predictions in between), and
+    person-like moving blobs that none of those cover."""
     if index % opts.detector_every == 0:
-        det = detector(frame)
-        return [Candidate(b, float(s)) for b, s in zip(det.xyxy, det.confidence)]
-    return [Candidate(box, 1.0) for box in tracker.predicted_boxes(index)]
+        found = detect_people(detector, frame)
+    else:
+        found = [Candidate(box, 1.0, "track") for box in tracker.predicted_boxes(index)]
+    return found + motion_blobs(mask, found, meter.plausible_box)
 
 
 def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter, opts) -> list[Candidate]:
@@ -189,7 +186,7 @@ def _track_and_record(index, candidates, meter: HeightMeter, tracker: Tracker, r
         if not reason and not (PLAUSIBLE_M[0] <= heights[k] <= PLAUSIBLE_M[1]):
             reason = "implausible"
         row = FrameRow(index, c.silhouette.box, c.silhouette.head, sole[k], float(heights[k]),
-                       not reason, reason, float(m_per_px[k]), float(cal_sigma[k]))
+                       not reason, reason, float(m_per_px[k]), float(cal_sigma[k]), c.score if c.source == "detector" else 0.0)
         pid = tracker.public_id(int(keys[k]))
         recorder.add(int(keys[k]), pid, row)
         rows.append((pid, row))

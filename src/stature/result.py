@@ -41,6 +41,7 @@ class FrameRow:
     reason: str
     m_per_px: float
     calibration_sigma_m: float
+    score: float = 0.0  # the detector's confidence (0: found by motion or prediction only)
 
 
 @dataclass
@@ -52,16 +53,25 @@ class PersonRecord:
     m_per_px: list[float] = field(default_factory=list)
     calibration_sigma: list[float] = field(default_factory=list)
     seen: int = 0
+    max_score: float = 0.0
     first_frame: int = -1
     last_frame: int = -1
     not_used: dict = field(default_factory=dict)
     rows: list[tuple] = field(default_factory=list)  # compact per-frame rows for RESULT.json
+
+    def check(self, row: FrameRow, tolerance_m: float = 0.08, warm_up: int = 5) -> None:
+        """A frame whose height is far from this person's recent heights is a failed measurement
+        (e.g. two people's pixels merged into one silhouette): not used."""
+        recent = self.heights[-15:]
+        if row.used and len(recent) >= warm_up and abs(row.height_m - float(np.median(recent))) > tolerance_m:
+            row.used, row.reason = False, "implausible"
 
     def add(self, row: FrameRow) -> None:
         if self.first_frame < 0:
             self.first_frame = row.frame
         self.last_frame = row.frame
         self.seen += 1
+        self.max_score = max(self.max_score, row.score)
         if row.used:
             self.frames.append(row.frame)
             self.heights.append(row.height_m)
@@ -79,6 +89,7 @@ class PersonRecord:
         self.m_per_px += other.m_per_px
         self.calibration_sigma += other.calibration_sigma
         self.seen += other.seen
+        self.max_score = max(self.max_score, other.max_score)
         self.first_frame = min(self.first_frame, other.first_frame)
         self.last_frame = max(self.last_frame, other.last_frame)
         for reason, n in other.not_used.items():
@@ -109,7 +120,9 @@ class Recorder:
             del self._pending[key]
 
     def _write(self, person_id: int, row: FrameRow) -> None:
-        self.people.setdefault(person_id, PersonRecord()).add(row)
+        record = self.people.setdefault(person_id, PersonRecord())
+        record.check(row)
+        record.add(row)
         if self._csv:
             self._csv.write(row, person_id)
 
@@ -142,9 +155,10 @@ class _AtomicCSV:
 
 
 # ---------------------------------------------------------------------- people and the result
-def is_phantom(record: PersonRecord, min_seen: int) -> bool:
-    """A confirmed track that still is not a person: seen too briefly."""
-    return record.seen < min_seen
+def is_phantom(record: PersonRecord, min_seen: int, min_score: float) -> bool:
+    """A confirmed track that still is not a person: seen too briefly, or never recognised as a
+    person by the detector (a moving blob only)."""
+    return record.seen < min_seen or record.max_score < min_score
 
 
 def join_fragments(people: dict[int, PersonRecord], joined: dict[int, int]) -> tuple[dict, dict]:
@@ -160,12 +174,12 @@ def join_fragments(people: dict[int, PersonRecord], joined: dict[int, int]) -> t
 
 
 def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int]], fps: float, min_seen: int,
-                     min_used: int = 3) -> list[dict]:
+                     min_score: float = 0.3, min_used: int = 3) -> list[dict]:
     """One entry per real person (tracks seen at least ``min_seen`` frames), by first appearance;
     a person's id is their first track's id (the CSV's ids are track ids: see ``track_ids``)."""
     out = []
     for pid, rec in sorted(people.items(), key=lambda kv: kv[1].first_frame):
-        if is_phantom(rec, min_seen):
+        if is_phantom(rec, min_seen, min_score):
             continue
         entry = {"id": pid, "track_ids": tracks.get(pid, [pid]), "first_frame": rec.first_frame,
                  "last_frame": rec.last_frame, "frames": len(rec.frames), "frames_seen": rec.seen,

@@ -201,7 +201,8 @@ def _cut_ground_shadow(person: np.ndarray, img: np.ndarray, bg: np.ndarray) -> n
     start = int(bottom - FEET_FRACTION * (bottom - top + 1))
     zone = person[start:]
     dark = shadow_like(img[start:], bg[start:], darkest=GROUND_SHADOW_DARKEST)
-    kept = zone & ~dark
+    # ... and what the cut leaves in single pixels or one-pixel rows is noise within the shadow
+    kept = cv2.morphologyEx((zone & ~dark).astype(np.uint8), cv2.MORPH_OPEN, np.ones((2, 2), np.uint8)).astype(bool)
     if kept.sum() < 0.3 * zone.sum():
         return person
     out = person.copy()

@@ -1,0 +1,87 @@
+"""Where the people may be in a frame: person boxes from the detector, plus moving blobs it missed.
+
+- The detector sees a frame squeezed to its square input; a wide frame (more than 1.5:1) is cut
+  into overlapping square tiles first, so that people are not squeezed thin, and the tiles'
+  boxes are merged (non-maximum suppression on overlap).
+- SSDLite misses some people in some poses and colours (a white shirt over black trousers on
+  dark asphalt scores nothing in many frames). A foreground blob that no detection covers, is
+  shaped like a person and would be a person's height where it stands (``plausible``) becomes a
+  candidate too (score 0); the tracker decides whether it persists, and a person is only
+  reported if the detector confirmed them at least once (see ``result``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import cv2
+import numpy as np
+
+from .motion import FOREGROUND
+from .tracker import overlap_ratio
+
+MAX_TILE_ASPECT = 1.5
+
+
+@dataclass
+class Candidate:
+    box: np.ndarray  # (4,) xyxy
+    score: float  # detector confidence; 0 for a motion blob; 1 for a track's prediction
+    source: str = "detector"  # "detector" | "motion" | "track"
+    silhouette: object | None = None  # silhouette.Silhouette, once located
+    reason: str = ""  # why this frame of the person cannot be used ("" = usable)
+
+
+def detect_people(detector, frame: np.ndarray) -> list[Candidate]:
+    """The detector's person boxes, on square tiles when the frame is wide."""
+    h, w = frame.shape[:2]
+    if w <= MAX_TILE_ASPECT * h and h <= MAX_TILE_ASPECT * w:
+        det = detector(frame)
+        return [Candidate(b, float(s)) for b, s in zip(det.xyxy, det.confidence)]
+    side = min(w, h)
+    n = int(np.ceil(max(w, h) / side - 0.25)) + 1
+    starts = np.linspace(0, max(w, h) - side, n).round().astype(int)
+    boxes, scores = [], []
+    for s in starts:
+        tile = frame[:, s:s + side] if w > h else frame[s:s + side]
+        det = detector(np.ascontiguousarray(tile))
+        shift = np.array([s, 0, s, 0]) if w > h else np.array([0, s, 0, s])
+        boxes += list(det.xyxy + shift)
+        scores += list(det.confidence)
+    keep = suppress(np.array(boxes).reshape(-1, 4), np.array(scores))
+    return [Candidate(boxes[k], float(scores[k])) for k in keep]
+
+
+def suppress(boxes: np.ndarray, scores: np.ndarray, overlap: float = 0.6) -> list[int]:
+    """Indices of the boxes kept by greedy non-maximum suppression on intersection-over-smaller
+    (a tile's box cut by the tile's edge lies inside the whole one from the next tile)."""
+    order = list(np.argsort(-scores))
+    keep: list[int] = []
+    for i in order:
+        if keep and overlap_ratio(boxes[i:i + 1], boxes[keep]).max() > overlap:
+            continue
+        keep.append(int(i))
+    return keep
+
+
+def motion_blobs(mask: np.ndarray | None, taken: list[Candidate], plausible: Callable[[np.ndarray], bool],
+                 min_height_px: float = 40.0, scale: int = 2) -> list[Candidate]:
+    """Person-shaped foreground blobs that no candidate in ``taken`` covers (found on a mask
+    shrunk ``scale`` times, for speed)."""
+    if mask is None:
+        return []
+    small = (mask[::scale, ::scale] == FOREGROUND).astype(np.uint8)
+    small = cv2.morphologyEx(small, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    n, _, stats, _ = cv2.connectedComponentsWithStats(small, connectivity=8)
+    taken_boxes = np.array([c.box for c in taken]).reshape(-1, 4)
+    out = []
+    for x, y, w, h, area in stats[1:]:
+        if h * scale < min_height_px or h < 1.2 * w or area < 0.25 * w * h:
+            continue
+        box = np.array([x, y, x + w, y + h], float) * scale
+        if len(taken_boxes) and overlap_ratio(box[None], taken_boxes).max() > 0.3:
+            continue
+        if plausible(box):
+            out.append(Candidate(box, 0.0, "motion"))
+    return out

@@ -1,0 +1,76 @@
+"""Head top and sole from a person's pixels, to a fraction of a pixel, on anti-aliased figures."""
+
+import numpy as np
+import pytest
+
+from _figure import render_figure
+from stature.motion import make_motion
+from stature.silhouette import locate_person
+
+
+def _mask(fig, rng):
+    m = make_motion("mog2")
+    m.seed(fig.background)
+    for _ in range(3):
+        m.learn(np.clip(fig.background + rng.normal(0, 2, fig.background.shape), 0, 255).astype(np.uint8))
+    return m.apply(fig.image), m.background()
+
+
+def _errors(fig, s):
+    along = -fig.up
+    return float((s.head - fig.head) @ along), float((s.sole - fig.sole) @ along)
+
+
+@pytest.mark.parametrize("roll", [0.0, 8.0])
+@pytest.mark.parametrize("shadow", [0.0, 0.4, 0.7])
+def test_head_and_sole_within_a_fraction_of_a_pixel(roll, shadow):
+    rng = np.random.default_rng(int(roll * 10 + shadow * 100))
+    errs = []
+    for _ in range(6):
+        fig = render_figure(top=(80 + rng.uniform(-1, 1), 40 + rng.uniform(-1, 1)), height=rng.uniform(90, 160),
+                            roll_deg=roll, shadow=shadow, rng=rng)
+        mask, bg = _mask(fig, rng)
+        s = locate_person(fig.image, mask, bg, fig.box, fig.up)
+        errs.append(_errors(fig, s))
+        assert s.upright and not s.touches_edge and s.foreground > 0.5
+    e = np.array(errs)
+    dark = shadow > 0.5  # a cast shadow darker than the shoes' own anti-aliasing can tell apart
+    assert np.abs(e.mean(axis=0)).max() < (0.5 if dark else 0.25)  # bias, px
+    assert np.abs(e).max() < (0.8 if dark else 0.6)
+
+
+def test_box_stopping_at_the_knees_still_finds_the_sole():
+    rng = np.random.default_rng(1)
+    fig = render_figure(height=140, rng=rng)
+    mask, bg = _mask(fig, rng)
+    knees = fig.box.copy()
+    knees[3] = fig.box[1] + 0.72 * (fig.box[3] - fig.box[1])
+    s = locate_person(fig.image, mask, bg, knees, fig.up)
+    assert abs(_errors(fig, s)[1]) < 0.5
+
+
+def test_grey_hair_flagged_as_shadow_is_still_the_head():
+    rng = np.random.default_rng(2)
+    bg = np.full((240, 160, 3), 170, np.uint8)
+    fig = render_figure(height=140, background=bg, colours={"hair": (120, 120, 120)}, rng=rng)
+    mask, model_bg = _mask(fig, rng)
+    assert (mask[int(fig.head[1]) + 1:int(fig.head[1]) + 4, int(fig.head[0])] == 127).any()  # MOG2 calls it shadow
+    s = locate_person(fig.image, mask, model_bg, fig.box, fig.up)
+    assert abs(_errors(fig, s)[0]) < 0.5
+
+
+def test_no_foreground_cut_by_edge_lying_and_no_mask():
+    rng = np.random.default_rng(3)
+    fig = render_figure(height=140, rng=rng)
+    mask, bg = _mask(fig, rng)
+    assert locate_person(fig.background, np.zeros_like(mask), bg, fig.box, fig.up) is None
+    cut = render_figure(top=(80, -20), height=140, rng=rng)
+    mask_cut, bg_cut = _mask(cut, rng)
+    box = cut.box.copy()
+    box[1] = 0
+    assert locate_person(cut.image, mask_cut, bg_cut, box, cut.up).touches_edge
+    lying = render_figure(top=(150, 60), height=120, lying=True, rng=rng)
+    mask_l, bg_l = _mask(lying, rng)
+    assert not locate_person(lying.image, mask_l, bg_l, lying.box, (0.0, -1.0)).upright
+    raw = locate_person(fig.image, None, None, fig.box)
+    np.testing.assert_allclose(raw.sole, [(fig.box[0] + fig.box[2]) / 2, fig.box[3]])
