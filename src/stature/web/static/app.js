@@ -72,6 +72,20 @@ function readJSON(id) {
   return node ? JSON.parse(node.textContent) : null;
 }
 
+function xyChart(canvas, datasets, xTitle, yTitle) {
+  return new Chart(canvas, {
+    type: "scatter",
+    data: { datasets },
+    options: {
+      animation: false, maintainAspectRatio: false,
+      scales: {
+        x: { type: "linear", title: { display: true, text: xTitle } },
+        y: { title: { display: true, text: yTitle } },
+      },
+    },
+  });
+}
+
 function calibrationCharts() {
   const data = readJSON("cf-data");
   if (!data || !window.Chart) return;
@@ -86,29 +100,12 @@ function calibrationCharts() {
       pointRadius: 0, fill: false, borderDash: name === data.chosen_rule ? [] : [5, 4],
     });
   });
-  new Chart(document.getElementById("cf-chart"), {
-    data: { datasets },
-    options: {
-      animation: false, maintainAspectRatio: false,
-      scales: {
-        x: { type: "linear", title: { display: true, text: "ground distance from the frame's bottom (px)" } },
-        y: { title: { display: true, text: "Cf (mm per pixel)" } },
-      },
-    },
-  });
+  xyChart(document.getElementById("cf-chart"), datasets, "ground distance from the frame's bottom (px)",
+          "Cf (mm per pixel)");
   const residualCanvas = document.getElementById("residual-chart");
   if (residualCanvas && data.residuals.length) {
-    new Chart(residualCanvas, {
-      type: "scatter",
-      data: { datasets: [{ label: `observed − ${data.chosen_rule}`, data: data.residuals, backgroundColor: "#d62728" }] },
-      options: {
-        animation: false, maintainAspectRatio: false,
-        scales: {
-          x: { type: "linear", title: { display: true, text: "ground distance (px)" } },
-          y: { title: { display: true, text: "residual (mm per pixel)" } },
-        },
-      },
-    });
+    xyChart(residualCanvas, [{ label: `observed − ${data.chosen_rule}`, data: data.residuals, backgroundColor: "#d62728" }],
+            "ground distance (px)", "residual (mm per pixel)");
   }
 }
 
@@ -129,16 +126,7 @@ function heightChart() {
       });
     }
   });
-  new Chart(document.getElementById("height-chart"), {
-    data: { datasets },
-    options: {
-      animation: false, maintainAspectRatio: false,
-      scales: {
-        x: { type: "linear", title: { display: true, text: "frame" } },
-        y: { title: { display: true, text: "height (m)" } },
-      },
-    },
-  });
+  xyChart(document.getElementById("height-chart"), datasets, "frame", "height (m)");
 }
 
 function markPoints() {
