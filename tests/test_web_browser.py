@@ -15,8 +15,8 @@ from _web_helpers import Server, web_media  # noqa: F401  (web_media is a fixtur
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-SCREENSHOT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs",
-                          "screenshot-results.png")
+# the README's screenshot is refreshed only on request: STATURE_SCREENSHOT=docs/screenshot-results.png
+SCREENSHOT = os.environ.get("STATURE_SCREENSHOT")
 IN_CI = os.environ.get("CI", "").lower() == "true"
 
 if not os.path.exists(CHROMIUM) and not IN_CI:
@@ -90,7 +90,8 @@ def test_calibrate_then_measure_in_the_browser(server, browser, web_media):
     assert page.locator(".frames img").count() >= 1
     assert page.evaluate("() => [...document.querySelectorAll('.frames img')].every(i => i.naturalWidth > 0)")
 
-    page.screenshot(path=SCREENSHOT, full_page=True)
+    shot = page.screenshot(path=SCREENSHOT, full_page=True)
+    assert shot[:8] == b"\x89PNG\r\n\x1a\n"
 
     page.get_by_role("link", name="History").click()
     assert page.locator("#measurements tbody tr").count() == 1
