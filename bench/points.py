@@ -46,6 +46,7 @@ CAMERAS = [
     ((720, 480), 50, 5.0, 18, 2.0, 0.0),
     ((720, 480), 60, 6.0, 32, -1.5, 0.0),
 ]
+REFUSALS: list[str] = []
 HEIGHTS = np.round(np.linspace(1.645, 1.845, 11), 4)
 
 
@@ -57,7 +58,7 @@ def people_for(camera: Camera, rng, args) -> list:
         n_out = int(rng.random() < args.outlier_rate * n_pairs)
         walks.append(simulate_walk(camera, height, n_pairs, rng, person=f"p{i + 1}", noise_px=args.noise,
                                    gait_amplitude_m=amp, lean_sigma_m=args.lean, n_outliers=n_out,
-                                   min_height_px=args.min_height_px))
+                                   min_height_px=args.min_height_px, through=not args.random_paths))
     return walks
 
 
@@ -70,8 +71,9 @@ def run_camera(spec, rng, args, gait: GaitModel, standing_stat: str):
         table = points_from_rows(calibrator.rows(), need_height=True, image_size=size)
         try:
             fitted, report = fit_walkers(table, size, gait=gait, camera_priors=args.priors)
-        except UserError:
+        except UserError as err:
             refused += 1
+            REFUSALS.append(str(err).split(":")[0].split("(")[0].strip())
             continue
         cam_err.append(camera_parameters(fitted)["camera_height_m"] - height)
         cal = Calibration(image_size=size, source={"kind": "walkers"}, camera=fitted, camera_report=report)
@@ -104,7 +106,10 @@ def main(argv=None) -> int:
     p.add_argument("--gait", type=float, nargs=2, default=(0.03, 0.045), metavar=("MIN", "MAX"),
                    help="per-person peak gait dip range, m (0 0: no gait)")
     p.add_argument("--outlier-rate", type=float, default=0.02, help="chance per pair of a gross slip")
-    p.add_argument("--min-height-px", type=float, default=60.0, help="smallest image height of a marked person")
+    p.add_argument("--min-height-px", type=float, default=None,
+                   help="smallest image height of a marked person (default 12 %% of the image height)")
+    p.add_argument("--random-paths", action="store_true",
+                   help="paths between two random visible points instead of walking through the view")
     p.add_argument("--no-gait-model", action="store_true", help="fit and measure as if people did not dip")
     p.add_argument("--standing", choices=["mean", "max", "p90"], default="mean",
                    help="standing height from the pairs: gait-corrected mean (default), max or 90th percentile")
@@ -139,6 +144,8 @@ def main(argv=None) -> int:
           f"{100 * np.mean(cov):>5.1f}% {'':>7} {100 * np.mean(np.abs(cam)):>12.1f}")
     print(f"bias {100 * np.mean(err):+.2f} cm, RMSE {100 * np.sqrt(np.mean(err ** 2)):.2f} cm, "
           f"median |err| {100 * np.median(np.abs(err)):.2f} cm; {time.time() - t0:.0f} s")
+    for reason in sorted(set(REFUSALS)):
+        print(f"refused {REFUSALS.count(reason)}x: {reason}")
     return 0
 
 

@@ -63,13 +63,25 @@ def visible_ground(camera: Camera, height_m: float, rng, n: int = 4000, margin_p
 def simulate_walk(camera: Camera, height_m: float, n_pairs: int, rng, person: str = "p1",
                   noise_px: float = 1.5, gait_amplitude_m: float | None = 0.035, lean_sigma_m: float = 0.0,
                   n_outliers: int = 0, outlier_px: tuple[float, float] = (8.0, 20.0), round_px: bool = True,
-                  min_height_px: float = 60.0, min_path_m: float = 4.0) -> Walk:
-    """One person walking a straight path through the view; ``n_pairs`` hand-marked frames."""
+                  min_height_px: float | None = None, min_path_m: float = 4.0, through: bool = True) -> Walk:
+    """One person walking a straight path through the view (``through``: from one side of the
+    visible ground to the other; else between two random visible points); ``n_pairs`` hand-marked
+    frames. People smaller than ``min_height_px`` (default 12 % of the image height) are not marked."""
+    if min_height_px is None:
+        min_height_px = 0.12 * camera.image_size[1]
     ground = visible_ground(camera, height_m, rng, min_height_px=min_height_px)
     if len(ground) < 20:
         raise ValueError("this camera sees too little ground for the simulated walker")
     for _ in range(200):
-        a, b = ground[rng.integers(len(ground), size=2)]
+        if through:  # enter the view at one side, leave at the other, in a random direction
+            angle = rng.uniform(0, 2 * np.pi)
+            u = np.array([np.cos(angle), np.sin(angle)])
+            proj = ground @ u
+            lo, hi = np.quantile(proj, [0.08, 0.92])
+            a = ground[rng.choice(np.flatnonzero(proj <= lo))]
+            b = ground[rng.choice(np.flatnonzero(proj >= hi))]
+        else:
+            a, b = ground[rng.integers(len(ground), size=2)]
         if np.linalg.norm(b - a) < min_path_m:
             continue
         s = np.sort(rng.uniform(0, 1, 4 * n_pairs))

@@ -29,10 +29,10 @@ Covariance format (shared with the marker calibration, read by :func:`stature.po
 
 Parameter names are those of :data:`PARAMETERS`: ``focal_px`` (fx and fy scaled together),
 ``pitch_deg``, ``roll_deg`` (as :meth:`Camera.from_pose` / :meth:`Camera.angles_deg`),
-``camera_height_m`` (camera centre Z), ``cx_px``, ``cy_px`` (principal point), ``k1`` (first radial
-distortion coefficient). :func:`camera_with` moves a camera to given parameter values keeping yaw
+``camera_height_m`` (camera centre Z), ``cx_px``, ``cy_px`` (principal point), ``k1``, ``k2`` (radial
+distortion coefficients). :func:`camera_with` moves a camera to given parameter values keeping yaw
 and the ground position; a reader ignores names it does not know (that marginalises them). Other
-``camera_report`` keys written here: ``values``, ``sigmas``, ``mark_noise_px``, ``residuals_px``,
+``camera_report`` keys written here: ``values``, ``solved`` (all parameters, fixed ones too), ``sigmas``, ``mark_noise_px``, ``residuals_px``,
 ``per_pair``, ``gait``, ``walker_dip_m``, ``ground_range_m``, ``model_selection``, ``warnings``.
 """
 
@@ -49,12 +49,14 @@ from .camera import Camera, angles_from_rotation, rotation_from_angles
 from .errors import UserError
 from .points import DEFAULT_MARK_NOISE_PX, GaitModel, PointTable, read_points_csv
 
-PARAMETERS = ("focal_px", "pitch_deg", "roll_deg", "camera_height_m", "cx_px", "cy_px", "k1")
+PARAMETERS = ("focal_px", "pitch_deg", "roll_deg", "camera_height_m", "cx_px", "cy_px", "k1", "k2")
 CORE = ("focal_px", "pitch_deg", "roll_deg", "camera_height_m")
 EXTENSIONS = {"k1": ("k1",), "cx": ("cx_px",)}
 _LOG = ("focal_px", "camera_height_m")
 _HUBER = 1.5  # sigmas
 _BIC_GAIN = 10.0
+_ABOVE_HEADS_M = 0.05  # a camera "above heads" is at least this much above the tallest walker
+_BELOW_HEADS_EVIDENCE = 25.0  # chi-square gain that overrules the preference for above heads
 MIN_PAIRS = 5
 DEFAULT_PRIORS: dict = {}
 
@@ -64,8 +66,11 @@ class _Builder:
     """Cameras that share a base camera's yaw, ground position, fx/fy ratio, skew and the
     distortion terms that are not fitted; built from named parameter values."""
 
-    def __init__(self, base: Camera):
+    def __init__(self, base: Camera, limits: dict | None = None):
+        self.base = base
         self.size = base.image_size
+        self.limits = {n: _bounds(n, self.size) for n in PARAMETERS}
+        self.limits.update(limits or {})
         self.K = base.K.copy()
         self.dist = base.dist.copy()
         pitch, roll, yaw = angles_from_rotation(base.R)
@@ -73,7 +78,11 @@ class _Builder:
         self.yaw = yaw
         self.values = {"focal_px": base.focal_px, "pitch_deg": pitch, "roll_deg": roll,
                        "camera_height_m": float(self.center[2]), "cx_px": float(self.K[0, 2]),
-                       "cy_px": float(self.K[1, 2]), "k1": float(self.dist[0])}
+                       "cy_px": float(self.K[1, 2]), "k1": float(self.dist[0]), "k2": float(self.dist[1])}
+
+    def limited(self, **limits) -> "_Builder":
+        """The same builder with other bounds on some parameters."""
+        return _Builder(self.base, {**self.limits, **limits})
 
     def build(self, values) -> Camera:
         v = dict(self.values)
@@ -85,7 +94,7 @@ class _Builder:
         K[0, 1] *= scale
         K[0, 2], K[1, 2] = v["cx_px"], v["cy_px"]
         dist = self.dist.copy()
-        dist[0] = v["k1"]
+        dist[0], dist[1] = v["k1"], v["k2"]
         R = rotation_from_angles(v["pitch_deg"], v["roll_deg"], self.yaw)
         C = np.array([self.center[0], self.center[1], v["camera_height_m"]])
         return Camera(self.size, K, dist, cv2.Rodrigues(R)[0].ravel(), -R @ C)
@@ -108,7 +117,7 @@ def _bounds(name: str, size) -> tuple[float, float]:
     w, h = size
     return {"focal_px": (0.1 * max(w, h), 30.0 * max(w, h)), "pitch_deg": (-20.0, 85.0),
             "roll_deg": (-45.0, 45.0), "camera_height_m": (0.3, 200.0), "cx_px": (0.0, w - 1.0),
-            "cy_px": (0.0, h - 1.0), "k1": (-0.8, 0.8)}[name]
+            "cy_px": (0.0, h - 1.0), "k1": (-0.8, 0.8), "k2": (-1.5, 1.5)}[name]
 
 
 def _to_u(name, value):
@@ -195,8 +204,8 @@ def _bundle(builder: _Builder, names: list[str], start: dict, data: _Data, gait:
     sw = max(gait.pair_sigma_m, 1e-4)
     sb = max(gait.person_sigma_m, 1e-4)
     u0 = np.array([_to_u(n, start[n]) for n in names])
-    lb = np.array([_to_u(n, _bounds(n, builder.size)[0]) for n in names])
-    ub = np.array([_to_u(n, _bounds(n, builder.size)[1]) for n in names])
+    lb = np.array([_to_u(n, builder.limits[n][0]) for n in names])
+    ub = np.array([_to_u(n, builder.limits[n][1]) for n in names])
     u0 = np.clip(u0, lb + 1e-9 * (ub - lb), ub - 1e-9 * (ub - lb))
     if latent0 is None:
         cam0 = builder.build({n: start[n] for n in names})
@@ -288,8 +297,8 @@ def _head_fit(builder: _Builder, names: list[str], start: dict, data: _Data, gai
     known height above it predicted; huber loss. Returns (cost, parameter values)."""
     H_eff = data.effective_heights(gait)
     lift = np.column_stack([np.zeros((data.n, 2)), H_eff])
-    lb = np.array([_to_u(n, _bounds(n, builder.size)[0]) for n in names])
-    ub = np.array([_to_u(n, _bounds(n, builder.size)[1]) for n in names])
+    lb = np.array([_to_u(n, builder.limits[n][0]) for n in names])
+    ub = np.array([_to_u(n, builder.limits[n][1]) for n in names])
     u0 = np.clip([_to_u(n, start[n]) for n in names], lb + 1e-9 * (ub - lb), ub - 1e-9 * (ub - lb))
 
     def fun(u):
@@ -453,14 +462,14 @@ def _check_spread(data: _Data, sigma_px: float) -> None:
                         "person both near and far")
 
 
-def _check_fit(fit: _Fit, cov: np.ndarray, size) -> list[str]:
+def _check_fit(fit: _Fit, cov: np.ndarray, limits: dict) -> list[str]:
     warnings = []
     sig = np.sqrt(np.clip(np.diag(cov), 0, None))
     vals = camera_parameters(fit.camera)
     rel = {n: sig[i] / vals[n] for i, n in enumerate(fit.names) if n in _LOG}
     ang = {n: sig[i] for i, n in enumerate(fit.names) if n in ("pitch_deg", "roll_deg")}
     for i, n in enumerate(fit.names):
-        lo, hi = _bounds(n, size)
+        lo, hi = limits[n]
         span = hi - lo
         if vals[n] - lo < 1e-4 * span or hi - vals[n] < 1e-4 * span:
             raise UserError(f"the walker points cannot fix the camera: its {n} ran to the limit "
@@ -473,6 +482,32 @@ def _check_fit(fit: _Fit, cov: np.ndarray, size) -> list[str]:
         warnings.append(f"the camera is weakly determined (focal length +-{100 * rel['focal_px']:.0f} %, tilt "
                         f"+-{ang['pitch_deg']:.1f} deg): heights far from the walkers' path are less certain")
     return warnings
+
+
+def _prefer_above_heads(best: _Fit, builder: _Builder, names, starts, data: _Data, gait: GaitModel, sigma: float,
+                        priors) -> tuple[_Fit, _Builder, list[str]]:
+    """Walkers seen over a narrow range of distances fit a camera below head height (the horizon
+    through their bodies) about as well as the true one above them. Surveillance cameras hang
+    above heads: prefer that mode unless the data are decisive (chi-square gain > 25), and refuse
+    when neither is clearly better."""
+    tallest = float(np.nanmax(data.person_height))
+    floor = tallest + _ABOVE_HEADS_M
+    if best.camera.height_m >= floor:
+        return best, builder, []
+    above = builder.limited(camera_height_m=(floor, builder.limits["camera_height_m"][1]))
+    lifted = [{**s, "camera_height_m": max(s["camera_height_m"], floor * 1.2)} for s in starts]
+    quick = min((_head_fit(above, names, s, data, gait, sigma, priors) for s in lifted), key=lambda cv: cv[0])
+    alt = _bundle(above, names, quick[1], data, gait, sigma, priors)
+    gain = 2 * (alt.cost - best.cost)
+    interior = alt.ok and alt.camera.height_m > floor * (1 + 1e-3)
+    if gain > _BELOW_HEADS_EVIDENCE:
+        return best, builder, [f"the camera is {best.camera.height_m:.2f} m high, below the walkers' heads: the points "
+                               "say so clearly; if it hangs higher, check the points and the image size"]
+    if interior:
+        return alt, above, [f"a camera below the walkers' heads ({best.camera.height_m:.2f} m) fits about as well "
+                            f"(chi-square {gain:+.1f}); the one above their heads was taken"]
+    raise UserError("the walker points cannot fix the camera: one below the walkers' heads and one above fit them "
+                    "about equally; mark the walkers over a wider range of distances (near and far)")
 
 
 # ---------------------------------------------------------------------------------- API
@@ -533,6 +568,10 @@ def fit_walkers(table: PointTable, image_size: tuple[int, int], base: Calibratio
     sigma = float(np.clip(_pixel_sigma(best, n_pix, sigma0), 0.2, 20.0))
     start = camera_parameters(best.camera)
     best = _bundle(builder, names, start, data, gait, sigma, priors, latent0=best.x[len(names):])
+    if base is None:
+        best, builder, note = _prefer_above_heads(best, builder, names, starts, data, gait, sigma, priors)
+        warnings += note
+        start = camera_parameters(best.camera)
     bic = {"core": 2 * best.cost + len(names) * np.log(n_pix)}
     chosen = "core"
     if base is None:
@@ -547,7 +586,7 @@ def fit_walkers(table: PointTable, image_size: tuple[int, int], base: Calibratio
         if chosen != "core":
             best = chosen_fit
     cov = _covariance(best)
-    warnings += _check_fit(best, cov, size)
+    warnings += _check_fit(best, cov, builder.limits)
     return best.camera, _report(best, cov, data, table, gait, sigma, bic, chosen, prior is not None, warnings)
 
 
@@ -569,6 +608,7 @@ def _report(fit: _Fit, cov, data: _Data, table: PointTable, gait: GaitModel, sig
     return {
         "method": "walkers-bundle",
         "parameters": list(fit.names),
+        "solved": vals,
         "values": [vals[n] for n in fit.names],
         "covariance": cov.tolist(),
         "sigmas": {n: float(np.sqrt(max(cov[i, i], 0.0))) for i, n in enumerate(fit.names)},
