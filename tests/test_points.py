@@ -81,7 +81,7 @@ def test_walker_calibration_then_measure_points_via_the_cli(tmp_path, capsys):
     out = tmp_path / "result.json"
     assert main(["measure-points", str(points_csv), "--calibration", str(cal_path), "--output", str(out)]) == 0
     result = json.loads(out.read_text())
-    assert len(result["people"]) == 3 and result["camera_refined"] is True
+    assert len(result["people"]) == 3 and result["camera_refined"] == "pooled"
     for w, p in zip(others, result["people"]):
         assert p["id"] == w.person
         assert abs(p["height_m"] - w.height_m) < 0.04

@@ -272,9 +272,9 @@ def measure_points(rows, calibration, refine: bool = True) -> dict:
     (optional ``walking``). ``calibration``: a :class:`stature.calibration.Calibration` with a camera.
 
     When the calibration has a parameter covariance (and ``refine``), the camera is refined jointly
-    with everyone's unknown standing height (:func:`stature.walkers.fit_people`): all people in
-    ``rows`` sharpen the vanishing geometry, the calibration keeps the scale. Without one, the
-    calibration's camera is used as it is.
+    with the unknown standing heights (:func:`stature.walkers.fit_people`): the people in ``rows``
+    (all together up to 150 pairs, else each alone) sharpen the vanishing geometry, the
+    calibration keeps the scale. Without one, the calibration's camera is used as it is.
 
     Per person: ``height_m`` = standing height (walking pairs raised by the gait model's mean dip;
     Huber-robust); ``interval_m`` = 95 % interval from the joint fit's standard error (pair noise,
@@ -295,15 +295,19 @@ def measure_points(rows, calibration, refine: bool = True) -> dict:
     _check_horizon(camera, table)
     warnings = []
     joint = fit_people(table, calibration, gait, noise) if refine else None
-    if joint is not None:
-        camera = joint["camera"]
-        _check_horizon(camera, table)
-    elif calibration_covariance(calibration) is None:
+    if joint is None and calibration_covariance(calibration) is None:
         warnings.append("the calibration has no parameter covariance: intervals leave out its uncertainty")
-    elif refine:
+    elif joint is None and refine:
         warnings.append("the joint refinement of the camera failed: the calibration's camera is used as it is")
     y, sig = pair_heights(camera, table, noise)
     ground = camera.ground_points(table.foot)
+    if joint is not None:  # each person's pairs seen through the camera refined with them
+        for pid, cam in zip(table.people(), joint["cameras"]):
+            m = table.person == pid
+            sub = table.subset(m)
+            _check_horizon(cam, sub)
+            y[m], sig[m] = pair_heights(cam, sub, noise)
+            ground[m] = cam.ground_points(sub.foot)
     standing = y + gait.mean_dip_m * table.walking
     tau = np.maximum(np.sqrt(sig**2 + (gait.pair_sigma_m * table.walking) ** 2), 1e-4)
     lo_r, hi_r = (report.get("ground_range_m") or [None, None])[:2]
@@ -355,7 +359,7 @@ def measure_points(rows, calibration, refine: bool = True) -> dict:
         "estimator": ("standing height = joint fit of the camera (calibration prior) and each person's height"
                       if joint is not None else "standing height = Huber mean of per-pair heights")
                      + " + the gait model's mean dip for walking pairs",
-        "camera_refined": joint is not None,
+        "camera_refined": "no" if joint is None else ("pooled" if joint["pooled"] else "per person"),
         "gait": gait.to_dict(),
         "mark_noise_px": noise,
         "calibration": {"source": calibration.source.get("kind"), "image_size": list(camera.image_size)},

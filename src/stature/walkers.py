@@ -55,6 +55,7 @@ EXTENSIONS = {"k1": ("k1",), "cx": ("cx_px",)}
 _LOG = ("focal_px", "camera_height_m")
 _HUBER = 1.5  # sigmas
 _BIC_GAIN = 10.0
+_POOL_MAX_PAIRS = 150  # people refine the camera together up to this many pairs, else one by one
 _ABOVE_HEADS_M = 0.05  # a camera "above heads" is at least this much above the tallest walker
 _BELOW_HEADS_EVIDENCE = 25.0  # chi-square gain that overrules the preference for above heads
 MIN_PAIRS = 5
@@ -391,11 +392,16 @@ def _starts(builder: _Builder, data: _Data, gait: GaitModel, keep: int = 3) -> l
 
 
 # ---------------------------------------------------------------------------------- statistics
+def _normal_inverse(J: np.ndarray, cols) -> np.ndarray:
+    """Columns ``cols`` of (J^T J)^-1: the covariance of a whitened least-squares fit."""
+    cols = np.asarray(cols, dtype=int)
+    return np.linalg.pinv(J.T @ J)[:, cols]
+
+
 def _pixel_sigma(fit: _Fit, n_pix: int, sigma0: float) -> float:
     """Mark noise from the fit's pixel residuals, leverage-corrected, robust (MAD)."""
     J = fit.jac
-    A = np.linalg.pinv(J.T @ J)
-    lev = np.einsum("ij,jk,ik->i", J[:n_pix], A, J[:n_pix])
+    lev = np.einsum("ij,jk,ik->i", J[:n_pix], np.linalg.pinv(J.T @ J), J[:n_pix])
     r = fit.residuals[:n_pix] / np.sqrt(np.clip(1.0 - lev, 0.05, 1.0))
     return float(sigma0 * 1.4826 * np.median(np.abs(r)))
 
@@ -403,9 +409,7 @@ def _pixel_sigma(fit: _Fit, n_pix: int, sigma0: float) -> float:
 def _covariance(fit: _Fit) -> np.ndarray:
     """Covariance of the camera parameters in natural units (the fit's residuals are whitened)."""
     k = len(fit.names)
-    J = fit.jac
-    full = np.linalg.pinv(J.T @ J)
-    cov = full[:k, :k]
+    cov = _normal_inverse(fit.jac, range(k))[:k]
     d = np.array([_from_u(n, fit.x[i]) if n in _LOG else 1.0 for i, n in enumerate(fit.names)])
     return cov * np.outer(d, d)
 
@@ -430,23 +434,35 @@ def _prior_from_calibration(calibration: Calibration) -> _Prior | None:
 
 def fit_people(table: PointTable, calibration: Calibration, gait: GaitModel, sigma_px: float) -> dict | None:
     """Standing heights of people of unknown height, jointly with the camera: the calibration's
-    parameter covariance is the camera's prior and every person's head-foot pairs add to it (their
-    lines meet at the vertical vanishing point, their constant height fixes the horizon; the metric
-    scale still comes from the calibration). None when the calibration has no covariance or the
-    fit fails; else ``{"camera", "height_m" (per person, table.people() order), "sigma_m"}``."""
+    parameter covariance is the camera's prior and the people's head-foot pairs add to it (their
+    lines meet at the vertical vanishing point, each one's constant height fixes the horizon; the
+    metric scale still comes from the calibration). Up to ``_POOL_MAX_PAIRS`` pairs all people
+    refine one camera together; beyond, each person refines it alone (from at most that many of
+    their pairs, evenly spread). None when the calibration has no covariance or a fit fails; else
+    ``{"pooled", "cameras", "height_m", "sigma_m"}`` per person in ``table.people()`` order."""
     prior = _prior_from_calibration(calibration)
     if prior is None:
         return None
+    people = table.people()
+    groups = [people] if len(table) <= _POOL_MAX_PAIRS else [[p] for p in people]
     builder = _Builder(calibration.camera)
     names = list(prior.names)
-    data = _Data.from_table(table, known=False)
-    fit = _bundle(builder, names, dict(builder.values), data, gait, sigma_px, [prior])
-    if not fit.ok:
-        return None
-    o_h = len(names) + 3 * data.n + data.n_people
-    full = np.linalg.pinv(fit.jac.T @ fit.jac)
-    return {"camera": fit.camera, "height_m": fit.x[o_h:].copy(),
-            "sigma_m": np.sqrt(np.clip(np.diag(full)[o_h:], 0, None))}
+    out = {"pooled": len(groups) == 1 and len(people) > 1, "cameras": [], "height_m": [], "sigma_m": []}
+    for group in groups:
+        rows = np.flatnonzero(np.isin(table.person, group))
+        if len(rows) > _POOL_MAX_PAIRS:
+            rows = rows[np.round(np.linspace(0, len(rows) - 1, _POOL_MAX_PAIRS)).astype(int)]
+        data = _Data.from_table(table.subset(rows), known=False)
+        fit = _bundle(builder, names, dict(builder.values), data, gait, sigma_px, [prior])
+        if not fit.ok:
+            return None
+        o_h = len(names) + 3 * data.n + data.n_people
+        cols = np.arange(o_h, len(fit.x))
+        var = _normal_inverse(fit.jac, cols)[cols, np.arange(len(cols))]
+        out["cameras"] += [fit.camera] * len(group)
+        out["height_m"] += fit.x[o_h:].tolist()
+        out["sigma_m"] += np.sqrt(np.clip(var, 0, None)).tolist()
+    return out
 
 
 # ---------------------------------------------------------------------------------- checks
@@ -602,9 +618,9 @@ def _report(fit: _Fit, cov, data: _Data, table: PointTable, gait: GaitModel, sig
     outlier = np.maximum(foot_r, head_r) > 3.5 * sigma * np.sqrt(2)
     X, Y = fit.x[k:k + N], fit.x[k + N:k + 2 * N]
     dist = np.hypot(X - cam.center[0], Y - cam.center[1])
-    b = fit.x[k + 3 * N:]
-    full = np.linalg.pinv(fit.jac.T @ fit.jac)
-    b_sig = np.sqrt(np.clip(np.diag(full)[k + 3 * N:], 0, None))
+    b = fit.x[k + 3 * N:k + 3 * N + data.n_people]
+    cols = np.arange(k + 3 * N, k + 3 * N + data.n_people)
+    b_sig = np.sqrt(np.clip(_normal_inverse(fit.jac, cols)[cols, np.arange(len(cols))], 0, None))
     return {
         "method": "walkers-bundle",
         "parameters": list(fit.names),
