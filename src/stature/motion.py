@@ -279,10 +279,33 @@ def remove_still_people(background: np.ndarray, boxes: np.ndarray, never_seen: n
         gc = np.zeros(roi.shape[:2], np.uint8)
         cv2.grabCut(roi, gc, rect, np.zeros((1, 65)), np.zeros((1, 65)), 3, cv2.GC_INIT_WITH_RECT)
         person = ((gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)).astype(np.uint8)
-        hole = cv2.dilate(person, np.ones((5, 5), np.uint8)) & never_seen[ry0:ry1, rx0:rx1]
-        filled = cv2.inpaint(roi, hole, 3, cv2.INPAINT_TELEA)
-        out[ry0:ry1, rx0:rx1] = np.where(hole[..., None] > 0, filled, roi)
+        hole = (cv2.dilate(person, np.ones((5, 5), np.uint8)) & never_seen[ry0:ry1, rx0:rx1]).astype(bool)
+        out[ry0:ry1, rx0:rx1] = fill_rows(roi, hole)
     return out
+
+
+def fill_rows(image: np.ndarray, hole: np.ndarray) -> np.ndarray:
+    """Fill the ``hole`` pixels of each row by linear interpolation between the nearest known
+    pixels to their left and right (the mean of a few): scenes are made of horizontal bands
+    (ground, the foot of a wall, a hedge line) that this keeps where they are."""
+    out = image.astype(np.float32).copy()
+    w = image.shape[1]
+    for r in np.flatnonzero(hole.any(axis=1)):
+        known = np.flatnonzero(~hole[r])
+        if len(known) == 0:
+            continue
+        row = out[r]
+        # the mean of three known neighbours on each side smooths the texture being bridged
+        smooth = np.stack([np.interp(np.arange(w), known, _box3(row[known, ch])) for ch in range(row.shape[1])], 1)
+        row[hole[r]] = smooth[hole[r]]
+    return np.clip(out + 0.5, 0, 255).astype(np.uint8)
+
+
+def _box3(v: np.ndarray) -> np.ndarray:
+    if len(v) < 3:
+        return v
+    p = np.r_[v[0], v, v[-1]]
+    return (p[:-2] + p[1:-1] + p[2:]) / 3
 
 
 def noise_variance(frames, background: np.ndarray, people_boxes=None, quantile: float = 0.75,

@@ -21,13 +21,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .calibration import Calibration
-from .candidates import Candidate, detect_people, motion_blobs
+from .candidates import Candidate, motion_blobs, start_detecting
 from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import bootstrap_background, enlarge_boxes, make_motion, noise_variance
 from .result import FrameRow, Recorder, build_result, join_fragments, summarise_people
 from .silhouette import locate_person
-from .tracker import Tracker, overlap_ratio
+from .tracker import Tracker, overlap_ratio, torso_colours
 from .video import VideoSource
 
 
@@ -57,81 +57,157 @@ def measure_video(video_path: str, calibration: Calibration, options: MeasureOpt
     """Measure every person in the video; returns RESULT.json's content (see result.py)."""
     opts = options or MeasureOptions()
     source = VideoSource(video_path)
-    if tuple(source.info.size) != tuple(calibration.image_size):
-        w, h = source.info.size
-        cw, ch = calibration.image_size
-        raise UserError(f"the video is {w}x{h} but the calibration is for {cw}x{ch}: calibrate with this camera setting")
-    meter = HeightMeter(calibration, opts.method, opts.rule)
-    from .detector import SSDLitePersonDetector
-
-    detector = SSDLitePersonDetector(min_score=opts.min_score)
-    motion = make_motion(opts.motion)
-    fps = source.info.fps
-    tracker = Tracker(min_hits=opts.min_hits, max_gap=max(1, round(opts.max_gap_s * fps)))
-    recorder = Recorder(csv_path)
-    timer = StageTimer()
-    annotator = _annotator(annotated_path, source.info.size, fps)
-    n_frames, ok = 0, False
+    measurer = HeightMeasurer(calibration, source.info.size, source.info.fps, opts, csv_path=csv_path)
+    annotator = _annotator(annotated_path, source.info.size, source.info.fps)
+    ok = False
     try:
-        if motion.has_mask:
-            with timer("bootstrap"):
-                motion.seed(*_bootstrap(source, detector, opts))
-        for index, frame in source.frames(quiet=quiet, desc="measure", progress=progress):
-            with timer("motion"):
-                normal = motion.normalise(frame)
-                mask = motion.apply(normal)
-                background = motion.background()
-            with timer("detector"):
-                candidates = _candidates(frame, mask, index, detector, tracker, meter, opts)
-            with timer("silhouette"):
-                candidates = _measure_silhouettes(normal, mask, background, candidates, meter, opts)
-            with timer("tracker"):
-                rows = _track_and_record(index, candidates, meter, tracker, recorder, fps)
-            with timer("learn"):
-                if index % opts.learn_every == 0:
-                    protect = enlarge_boxes(np.array([c.box for c in candidates]).reshape(-1, 4), 0.2)
-                    motion.learn(normal, protect=protect, rate_scale=opts.learn_every)
+        measurer.start(bootstrap_samples(source, opts))
+        done = measurer.push_all(source.frames(quiet=quiet, desc="measure", progress=progress, threaded=True))
+        for _, frame, rows in done:
             if annotator:
                 annotator.write(frame, rows)
-            n_frames += 1
         ok = True
     finally:
-        recorder.close(ok)
+        measurer.close(ok)
         if annotator:
             annotator.close(ok)
-    tracker.finish()
-    records, tracks = join_fragments(recorder.people, tracker.fragments(max_gap=round(opts.join_gap_s * fps)))
-    people = summarise_people(records, tracks, fps, min_seen=max(opts.min_hits + 1, round(opts.min_seen_s * fps)),
-                              min_score=opts.confirm_score)
-    return build_result(str(video_path), n_frames, fps, source.info.size, meter.method,
-                        meter.rule if meter.method == "rule" else None, opts.motion, people, records,
-                        timer.per_frame_ms(n_frames))
+    return measurer.result(str(video_path))
+
+
+class HeightMeasurer:
+    """The pipeline over a stream of frames, from a file or a live source (one pipeline for both).
+
+    ``start(samples)`` learns the empty scene from frames sampled over the first seconds (see
+    :func:`bootstrap_samples`); ``update(index, frame)`` measures one frame and returns its rows
+    ``[(person id, FrameRow)]`` (id -1 while a track is not yet confirmed); ``close(ok)`` ends the
+    CSV; ``result(name)`` is RESULT.json's content. ``push(index, frame)`` is ``update`` with the
+    detector one frame ahead: it starts detecting people in this frame (on the detector's own
+    thread), measures the frame before, and returns ``[(index, frame, rows)]`` of the frames done;
+    ``flush()`` finishes the last one. Both give the same rows."""
+
+    def __init__(self, calibration: Calibration, size, fps: float, options: MeasureOptions | None = None,
+                 csv_path: str | None = None, detector=None):
+        self.opts = opts = options or MeasureOptions()
+        if tuple(size) != tuple(calibration.image_size):
+            (w, h), (cw, ch) = size, calibration.image_size
+            raise UserError(f"the video is {w}x{h} but the calibration is for {cw}x{ch}: calibrate with this camera setting")
+        self.size, self.fps = tuple(size), float(fps)
+        self.meter = HeightMeter(calibration, opts.method, opts.rule)
+        if detector is None:
+            from .detector import SSDLitePersonDetector
+
+            detector = SSDLitePersonDetector(min_score=opts.min_score)
+        self.detector = detector
+        self.motion = make_motion(opts.motion)
+        self.tracker = Tracker(min_hits=opts.min_hits, max_gap=max(1, round(opts.max_gap_s * fps)))
+        self.recorder = Recorder(csv_path)
+        self.timer = StageTimer()
+        self.n_frames = 0
+        self._ahead: tuple | None = None  # (index, frame, detection in flight) of push()
+
+    def start(self, samples: list[np.ndarray]) -> None:
+        """Seed the background model from sample frames of the first seconds (people's boxes left
+        out); without samples the first frame becomes the background (the paper's way)."""
+        if not self.motion.has_mask or not len(samples):
+            return
+        with self.timer("bootstrap"):
+            boxes = [self.detector(frame).xyxy for frame in samples]
+            background = bootstrap_background(samples, boxes)
+            self.motion.seed(background, noise_variance(samples, background, boxes))
+
+    def update(self, index: int, frame: np.ndarray) -> list:
+        return self._measure(index, frame, self._detect(index, frame))
+
+    def push(self, index: int, frame: np.ndarray) -> list[tuple[int, np.ndarray, list]]:
+        detection = self._detect(index, frame)  # runs while the frame before is measured
+        done = self.flush()
+        self._ahead = (index, frame, detection)
+        return done
+
+    def flush(self) -> list[tuple[int, np.ndarray, list]]:
+        if self._ahead is None:
+            return []
+        index, frame, detection = self._ahead
+        self._ahead = None
+        return [(index, frame, self._measure(index, frame, detection))]
+
+    def push_all(self, frames):
+        """``push`` every ``(index, frame)`` of an iterable, then ``flush``: yields what is done."""
+        for index, frame in frames:
+            yield from self.push(index, frame)
+        yield from self.flush()
+
+    def close(self, ok: bool = True) -> None:
+        self.recorder.close(ok)
+
+    def result(self, video: str) -> dict:
+        opts, fps = self.opts, self.fps
+        self.tracker.finish()
+        records, tracks = join_fragments(self.recorder.people,
+                                         self.tracker.fragments(max_gap=round(opts.join_gap_s * fps)))
+        people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score)
+        return build_result(video, self.n_frames, fps, self.size, self.meter.method,
+                            self.meter.rule if self.meter.method == "rule" else None, opts.motion, people, records,
+                            self.timer.per_frame_ms(self.n_frames))
+
+    @property
+    def min_seen(self) -> int:
+        """Frames a track must be seen in to be a person."""
+        return max(self.opts.min_hits + 1, round(self.opts.min_seen_s * self.fps))
+
+    # ------------------------------------------------------------------ one frame
+    def _detect(self, index: int, frame: np.ndarray):
+        """The detector started on a detector frame (None on the others)."""
+        if index % self.opts.detector_every:
+            return None
+        with self.timer("detector"):
+            return start_detecting(self.detector, frame)
+
+    def _measure(self, index: int, frame: np.ndarray, detection) -> list:
+        timer, motion, opts = self.timer, self.motion, self.opts
+        with timer("motion"):
+            normal = motion.normalise(frame)
+            mask = motion.apply(normal)
+            background = motion.background()
+        with timer("detector"):
+            found = detection() if detection is not None else None
+            candidates = _candidates(found, mask, index, self.tracker, self.meter)
+        with timer("silhouette"):
+            candidates = _measure_silhouettes(normal, mask, background, candidates, self.meter, opts)
+        with timer("tracker"):
+            rows = _track_and_record(normal, index, candidates, self.meter, self.tracker, self.recorder, self.fps)
+        with timer("learn"):
+            if index % opts.learn_every == 0:
+                protect = enlarge_boxes(np.array([c.box for c in candidates]).reshape(-1, 4), 0.2)
+                motion.learn(normal, protect=protect, rate_scale=opts.learn_every)
+        self.n_frames += 1
+        return rows
 
 
 # ---------------------------------------------------------------------- stages
-def _bootstrap(source: VideoSource, detector, opts: MeasureOptions) -> tuple[np.ndarray, float]:
-    """The empty scene (median of frames sampled over the first seconds, people's boxes left out)
-    and how much its pixels vary by themselves."""
-    span = max(1, int(opts.bootstrap_seconds * source.info.fps))
-    if source.info.frame_count:
-        span = min(span, source.info.frame_count)
-    every = max(1, span // opts.bootstrap_samples)
-    frames, boxes = [], []
+def bootstrap_samples(source: VideoSource, opts: MeasureOptions) -> list[np.ndarray]:
+    """Frames sampled evenly over the first seconds of a video, for the background."""
+    span, every = bootstrap_plan(source.info.fps, source.info.frame_count, opts)
+    frames = []
     for index, frame in source.frames(quiet=True, stride=every):
         if index >= span or len(frames) >= opts.bootstrap_samples:
             break
         frames.append(frame)
-        boxes.append(detector(frame).xyxy)
-    background = bootstrap_background(frames, boxes)
-    return background, noise_variance(frames, background, boxes)
+    return frames
 
 
-def _candidates(frame, mask, index, detector, tracker: Tracker, meter: HeightMeter, opts) -> list[Candidate]:
-    """Person boxes: the detector's on its frames (the live tracks' predictions in between), and
-    person-like moving blobs that none of those cover."""
-    if index % opts.detector_every == 0:
-        found = detect_people(detector, frame)
-    else:
+def bootstrap_plan(fps: float, frame_count: int, opts: MeasureOptions) -> tuple[int, int]:
+    """(frames the background's samples come from, one sample every so many frames)."""
+    span = max(1, int(opts.bootstrap_seconds * fps))
+    if frame_count:
+        span = min(span, frame_count)
+    return span, max(1, span // opts.bootstrap_samples)
+
+
+def _candidates(found, mask, index, tracker: Tracker, meter: HeightMeter) -> list[Candidate]:
+    """Person boxes: the detector's (``found``) on its frames, the live tracks' predictions on the
+    others (``found`` None), and person-like moving blobs that none of those cover."""
+    if found is None:
         found = [Candidate(box, 1.0, "track") for box in tracker.predicted_boxes(index)]
     return found + motion_blobs(mask, found, meter.plausible_box)
 
@@ -159,7 +235,8 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
     return kept
 
 
-def _track_and_record(index, candidates, meter: HeightMeter, tracker: Tracker, recorder: Recorder, fps: float) -> list:
+def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tracker, recorder: Recorder,
+                      fps: float) -> list:
     if not candidates:
         tracker.update(index, np.zeros((0, 4)), np.zeros((0, 2)), 1.0)
         recorder.forget(tracker.alive_keys())
@@ -167,13 +244,19 @@ def _track_and_record(index, candidates, meter: HeightMeter, tracker: Tracker, r
     head = np.array([c.silhouette.head for c in candidates])
     lowest = np.array([c.silhouette.sole for c in candidates])
     boxes = np.array([c.box for c in candidates])
+    tight = np.array([c.silhouette.box for c in candidates])
+    for c, crowded in zip(candidates, tracker.crowded(index, boxes) | tracker.crowded(index, tight)):
+        if crowded and c.reason != "cut by edge":
+            c.reason = "occluded"  # two tracked people meet here: their pixels may merge
     occluded = np.array([c.reason == "occluded" for c in candidates])
     # people overlapping: their pixels merge, so each is tracked from its own detector box
     feet = np.where(occluded[:, None], np.c_[(boxes[:, 0] + boxes[:, 2]) / 2, boxes[:, 3]], lowest)
     positions, gates = meter.positions(feet)
     gates = np.where(occluded, 1.5 * gates, gates)
-    keys = tracker.update(index, boxes, positions, gates, reliable=~occluded)
-    sole = meter.sole_under_head(lowest, _headings(tracker, keys, meter, fps), meter.measure(head, lowest)[0])
+    reliable = np.array([not c.reason for c in candidates])  # overlapping, cut or bent: rough
+    keys = tracker.update(index, boxes, positions, gates, reliable=reliable, features=torso_colours(frame, boxes))
+    headings = _headings(tracker, keys, meter, fps)
+    sole = meter.sole_under_head(lowest, headings, meter.measure(head, lowest)[0])
     heights, in_range, m_per_px = meter.measure(head, sole)
     cal_sigma = meter.calibration_sigma(head, sole, heights)
     rows = []
@@ -186,7 +269,9 @@ def _track_and_record(index, candidates, meter: HeightMeter, tracker: Tracker, r
         if not reason and not (PLAUSIBLE_M[0] <= heights[k] <= PLAUSIBLE_M[1]):
             reason = "implausible"
         row = FrameRow(index, c.silhouette.box, c.silhouette.head, sole[k], float(heights[k]),
-                       not reason, reason, float(m_per_px[k]), float(cal_sigma[k]), c.score if c.source == "detector" else 0.0)
+                       not reason, reason, float(m_per_px[k]), float(cal_sigma[k]),
+                       c.score if c.source == "detector" else 0.0, float(np.linalg.norm(headings[k])),
+                       c.silhouette.foreground)
         pid = tracker.public_id(int(keys[k]))
         recorder.add(int(keys[k]), pid, row)
         rows.append((pid, row))

@@ -42,6 +42,8 @@ class FrameRow:
     m_per_px: float
     calibration_sigma_m: float
     score: float = 0.0  # the detector's confidence (0: found by motion or prediction only)
+    speed_mps: float = 0.0  # walking speed on the ground (0 when unknown or standing)
+    foreground: float = 1.0  # share of the box's core covered by the person's pixels
 
 
 @dataclass
@@ -52,6 +54,8 @@ class PersonRecord:
     heights: list[float] = field(default_factory=list)
     m_per_px: list[float] = field(default_factory=list)
     calibration_sigma: list[float] = field(default_factory=list)
+    speeds: list[float] = field(default_factory=list)
+    foreground: list[float] = field(default_factory=list)
     seen: int = 0
     max_score: float = 0.0
     first_frame: int = -1
@@ -72,11 +76,13 @@ class PersonRecord:
         self.last_frame = row.frame
         self.seen += 1
         self.max_score = max(self.max_score, row.score)
+        self.foreground.append(round(row.foreground, 3))
         if row.used:
             self.frames.append(row.frame)
             self.heights.append(row.height_m)
             self.m_per_px.append(row.m_per_px)
             self.calibration_sigma.append(row.calibration_sigma_m)
+            self.speeds.append(row.speed_mps)
         else:
             self.not_used[row.reason] = self.not_used.get(row.reason, 0) + 1
         self.rows.append((row.frame, [round(float(v), 1) for v in row.box],
@@ -88,6 +94,8 @@ class PersonRecord:
         self.heights += other.heights
         self.m_per_px += other.m_per_px
         self.calibration_sigma += other.calibration_sigma
+        self.speeds += other.speeds
+        self.foreground += other.foreground
         self.seen += other.seen
         self.max_score = max(self.max_score, other.max_score)
         self.first_frame = min(self.first_frame, other.first_frame)
@@ -155,10 +163,21 @@ class _AtomicCSV:
 
 
 # ---------------------------------------------------------------------- people and the result
-def is_phantom(record: PersonRecord, min_seen: int, min_score: float) -> bool:
-    """A confirmed track that still is not a person: seen too briefly, or never recognised as a
-    person by the detector (a moving blob only)."""
-    return record.seen < min_seen or record.max_score < min_score
+def is_phantom(record: PersonRecord, min_seen: int, min_score: float, min_foreground: float = 0.5) -> bool:
+    """A confirmed track that still is not a person: seen too briefly, never recognised as a
+    person by the detector (a moving blob only), or mostly without a body of pixels (a part of
+    someone who stands still in the background, a flicker)."""
+    return record.seen < min_seen or record.max_score < min_score or float(np.median(record.foreground)) < min_foreground
+
+
+STEP_PER_HEIGHT = 0.38  # a walker's step length over their height (0.36-0.45 in gait studies)
+
+
+def step_frames(speed_mps: float, height_m: float, fps: float) -> float | None:
+    """Expected step period (frames) of someone of this height walking at this speed."""
+    if not speed_mps > 0.3:
+        return None
+    return STEP_PER_HEIGHT * height_m / speed_mps * fps
 
 
 def join_fragments(people: dict[int, PersonRecord], joined: dict[int, int]) -> tuple[dict, dict]:
@@ -168,6 +187,9 @@ def join_fragments(people: dict[int, PersonRecord], joined: dict[int, int]) -> t
     tracks = {pid: [pid] for pid in merged}
     for later, first in sorted(joined.items()):
         if later in people and first in merged:
+            if set(people[later].frames) & set(merged[first].frames):
+                merged[later], tracks[later] = people[later], [later]  # both measured at once: two people
+                continue
             merged[first].absorb(people[later])
             tracks[first].append(later)
     return merged, tracks
@@ -185,8 +207,10 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
                  "last_frame": rec.last_frame, "frames": len(rec.frames), "frames_seen": rec.seen,
                  "frames_not_used": dict(rec.not_used)}
         if len(rec.frames) >= min_used:
+            speed = float(np.median(rec.speeds))
             s = summarise_height(rec.frames, rec.heights, fps, m_per_px=float(np.median(rec.m_per_px)),
-                                 calibration_sigma_m=float(np.median(rec.calibration_sigma)))
+                                 calibration_sigma_m=float(np.median(rec.calibration_sigma)),
+                                 step_frames_hint=step_frames(speed, float(np.median(rec.heights)), fps))
             entry.update(height_m=s.height_m, interval_m=list(s.interval_m), sigma_m=s.sigma_m, mode=s.mode,
                          step_frames=s.step_frames, gait_dip_m=s.gait_dip_m, components_m=s.components_m)
         else:

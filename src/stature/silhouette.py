@@ -34,7 +34,8 @@ UPPER_FRACTION = 0.7  # shadow labels count as person above this fraction of the
 EDGE_MARGIN_PX = 2.0  # a person whose pixels come this close to the frame's edge is cut by it
 MAX_TILT_DEG = 20.0  # of the upper body's axis (a walker's legs are never upright)
 MIN_ASPECT = 1.2  # height / width of an upright person (a walker's stride is wide)
-HEAD_FRACTION = 0.15  # the top part of the silhouette that is cleaned of specks
+HEAD_FRACTION = 0.15  # the top part of the silhouette that is cleaned of specks and spurs ...
+HEAD_OPENING = 0.05  # ... by an opening with a disk of this diameter (of the height; a head is ~0.13)
 FEET_FRACTION = 0.1  # the bottom part of the silhouette where a cast shadow may join it
 _OPEN_KERNEL = np.ones((3, 3), np.uint8)
 GROUND_SHADOW_DARKEST = 0.3  # a cast shadow keeps at least this share of the ground's brightness
@@ -156,11 +157,14 @@ def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, 
     # shadow labels in the upper part are the person (grey hair, dark clothes)
     person = fg.copy()
     person[:upper_limit + 1] |= shadow[:upper_limit + 1]
-    # around the head an opening drops specks and one-pixel spurs (video compression rings around
-    # moving edges; the partly covered outline pixels are measured from colour later); lower down
-    # it would cut thin legs apart
+    # around the head an opening with a disk drops specks and spurs narrower than it (video
+    # compression rings around moving edges, a background that is not quite the scene behind a
+    # still person) but keeps the round head; the partly covered outline pixels are measured
+    # from colour later. Lower down it would cut thin legs apart
     head_end = int(top + HEAD_FRACTION * (bottom - top)) + 1
-    opened = cv2.morphologyEx(person[:head_end].astype(np.uint8), cv2.MORPH_OPEN, _OPEN_KERNEL)
+    k = max(3, int(round(HEAD_OPENING * (bottom - top))) | 1)  # a disk well inside the head's width
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    opened = cv2.morphologyEx(person[:head_end].astype(np.uint8), cv2.MORPH_OPEN, disk)
     person[:head_end] = opened.astype(bool)
     if bg is not None:
         person = _cut_ground_shadow(person, img, bg)
@@ -281,9 +285,10 @@ def _top_edge(person: np.ndarray, img: np.ndarray, bg: np.ndarray | None):
     if len(x) >= 4:
         a, b, c = np.polyfit(x, y, 2)
         if a > 0:
-            xv = -b / (2 * a)
-            if x[0] <= xv <= x[-1]:
-                return float(xv), float(c - b * b / (4 * a))
+            xv, yv = -b / (2 * a), c - b * b / (4 * a)
+            # the vertex lies among the columns and not above them all (no wild extrapolation)
+            if x[0] <= xv <= x[-1] and yv >= y.min() - 0.5:
+                return float(xv), float(yv)
     return float(cols[k]), float(np.sort(tops[lo:hi])[:2].mean())
 
 

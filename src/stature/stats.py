@@ -51,11 +51,13 @@ class HeightSummary:
 
 def summarise_height(frames, heights, fps: float, m_per_px: float, noise_m: float | None = None,
                      calibration_sigma_m: float = 0.0, systematic_px: float = SYSTEMATIC_PX,
-                     gait_model_frac: float = GAIT_MODEL_FRAC) -> HeightSummary:
+                     gait_model_frac: float = GAIT_MODEL_FRAC, step_frames_hint: float | None = None) -> HeightSummary:
     """Standing height and 95 % interval from per-frame ``heights`` (m) at ``frames`` (indices).
 
     ``m_per_px``: metres per pixel of head-to-sole length at the person (typical over the frames).
-    ``noise_m``: per-frame random error, if known; else estimated from the data."""
+    ``noise_m``: per-frame random error, if known; else estimated from the data.
+    ``step_frames_hint``: the step period expected from the person's walking speed, if they walk:
+    used (searched +-30 %) when the heights alone show no clear rhythm."""
     frames = np.asarray(frames, dtype=int)
     heights = np.asarray(heights, dtype=float)
     ok = np.isfinite(heights)
@@ -69,7 +71,11 @@ def summarise_height(frames, heights, fps: float, m_per_px: float, noise_m: floa
     noise = noise_m if noise_m is not None else _frame_noise(y)
     step = _step_period(y, fps, noise) if n >= 12 else None
     dip = None
-    est = _gait_fit(y, step) if step else None
+    if step is None and step_frames_hint and n >= 12:
+        step, search = step_frames_hint, 0.3
+    else:
+        search = 0.15
+    est = _segmented_gait_fit(y, step, search) if step else None
     if est is not None:
         value, se, dof, n_steps, dip = est
         mode = "walking"
@@ -159,7 +165,29 @@ def _step_period(y: np.ndarray, fps: float, noise: float) -> float | None:
     return best
 
 
-def _gait_fit(y: np.ndarray, period: float, harmonics: int = 3, reject: float = 4.0):
+def _segmented_gait_fit(y: np.ndarray, period: float, search: float):
+    """The gait fit on each stretch of the series between long gaps (an occlusion: the step
+    phase does not carry across it), combined by inverse variance; the combined error is widened
+    when the stretches disagree more than their errors say."""
+    idx = np.flatnonzero(np.isfinite(y))
+    breaks = np.flatnonzero(np.diff(idx) > max(10, 2 * period))
+    parts = np.split(idx, breaks + 1)
+    fits = [f for f in (_gait_fit(y[p[0]:p[-1] + 1], period, search=search) for p in parts) if f is not None]
+    if not fits:
+        return None
+    if len(fits) == 1:
+        return fits[0]
+    v = np.array([f[0] for f in fits])
+    se = np.array([max(f[1], 1e-5) for f in fits])
+    w = 1 / se ** 2
+    value = float(np.sum(w * v) / w.sum())
+    chi2_red = float(np.sum(w * (v - value) ** 2) / (len(v) - 1))
+    combined = float(np.sqrt(1 / w.sum() * max(1.0, chi2_red)))
+    dip = float(np.median([f[4] for f in fits]))
+    return value, combined, sum(f[2] for f in fits), sum(f[3] for f in fits), dip
+
+
+def _gait_fit(y: np.ndarray, period: float, harmonics: int = 3, reject: float = 4.0, search: float = 0.15):
     """Harmonic regression of the series: a slow quadratic trend plus a step-periodic curve of
     ``harmonics`` harmonics (period refined by least squares). The standing height is the
     periodic curve's maximum above the trend's mean; its error is propagated from the fit's
@@ -182,7 +210,7 @@ def _gait_fit(y: np.ndarray, period: float, harmonics: int = 3, reject: float = 
         return np.hstack(cols)
 
     best = None
-    for per in period * np.linspace(0.85, 1.15, 61):
+    for per in period * np.linspace(1 - search, 1 + search, int(400 * search) + 1):
         D = design(per)
         beta, *_ = np.linalg.lstsq(D, v, rcond=None)
         rss = float(np.sum((v - D @ beta) ** 2))
@@ -195,7 +223,7 @@ def _gait_fit(y: np.ndarray, period: float, harmonics: int = 3, reject: float = 
     if bad.any() and len(v) - bad.sum() >= n_par + 5:  # failed frames: drop them and refit once
         y = y.copy()
         y[t[bad].astype(int)] = np.nan
-        return _gait_fit(y, per, harmonics, reject=np.inf)
+        return _gait_fit(y, per, harmonics, reject=np.inf, search=0.02)
     dof = len(v) - n_par
     s2 = rss / dof
     cov = s2 * np.linalg.pinv(D.T @ D)

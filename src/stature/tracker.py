@@ -4,8 +4,9 @@ Each frame's person candidates come with a box and a position (ground-plane metr
 camera is known, else the sole pixel) and a gate (how far, in the same units, a person may be
 from where their track predicts). Tracks predict with constant velocity (an alpha-beta filter on
 position and box); detections are matched to tracks by the Hungarian method
-(``scipy.optimize.linear_sum_assignment``) on ``distance / gate + (1 - IoU)``. A detection without
-a reliable position (NaN, e.g. partly hidden behind someone) is matched by box overlap alone.
+(``scipy.optimize.linear_sum_assignment``) on ``distance / gate + (1 - IoU)`` plus, when given, an
+appearance distance (the colour of the torso: it tells two people apart where they cross). A
+detection without a position (NaN) is matched by box overlap alone.
 
 A new track is tentative until it has ``min_hits`` hits, and dies at its first miss while
 tentative (flicker never becomes a person). A confirmed track coasts on its prediction through
@@ -21,6 +22,8 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 UNMATCHED = -1
+JOIN_GATE = 1.0  # fragments: the smallest gate (position units) between an end and a start
+MAX_JOIN_OVERLAP = 30  # frames a later fragment may start before the earlier one was last seen
 _INFEASIBLE = 1e6
 
 
@@ -38,6 +41,7 @@ class Track:
     id: int = UNMATCHED  # public id, given at confirmation
     gate: float = 1.0
     start_pos: np.ndarray | None = None  # where it began (for joining fragments)
+    feature: np.ndarray | None = None  # running mean appearance (e.g. the torso's colour)
 
     @property
     def confirmed(self) -> bool:
@@ -50,41 +54,55 @@ class Track:
 
 class Tracker:
     def __init__(self, min_hits: int = 3, max_gap: int = 25, alpha: float = 0.5, beta: float = 0.15,
-                 gate_growth: float = 0.04, duplicate_iou: float = 0.5):
+                 gate_growth: float = 0.04, duplicate_iou: float = 0.5, feature_scale: float = 12.0,
+                 max_feature_distance: float = 4.0):
         self.min_hits = int(min_hits)
         self.max_gap = int(max_gap)
         self.alpha, self.beta = float(alpha), float(beta)
         self.gate_growth = float(gate_growth)  # the gate widens by this fraction per missed frame
         self.duplicate_iou = float(duplicate_iou)
+        self.feature_scale = float(feature_scale)
+        self.max_feature_distance = float(max_feature_distance)
         self.tracks: list[Track] = []
         self.ended: list[Track] = []
         self._next_key = 0
         self._next_id = 1
 
     # ------------------------------------------------------------------ per frame
-    def update(self, frame: int, boxes: np.ndarray, positions: np.ndarray, gates, reliable=None) -> np.ndarray:
+    def update(self, frame: int, boxes: np.ndarray, positions: np.ndarray, gates, reliable=None,
+               features=None) -> np.ndarray:
         """Match this frame's detections; returns the track key of each detection (every
         detection gets one: a matched track or a new tentative one), ``UNMATCHED`` for suppressed
         duplicates. Use :meth:`public_id` to turn keys into reported ids. Detections not
-        ``reliable`` (e.g. people overlapping: rough positions) are matched but do not move their
-        track, which keeps to its prediction, and start none."""
+        ``reliable`` (e.g. people overlapping: rough positions and boxes) are matched but do not
+        move their track, which keeps to its prediction, and start none. ``features`` (N, k):
+        appearance vectors, compared (Euclidean, in units of ``feature_scale``) with each track's
+        running mean."""
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         positions = np.asarray(positions, float).reshape(-1, 2)
         gates = np.broadcast_to(np.asarray(gates, float), (len(boxes),))
         reliable = np.ones(len(boxes), bool) if reliable is None else np.asarray(reliable, bool)
+        feats = None if features is None else np.asarray(features, float).reshape(len(boxes), -1)
         keys = np.full(len(boxes), UNMATCHED, dtype=int)
-        rows, cols = self._assign(frame, boxes, positions, gates)
+        rows, cols = self._assign(frame, boxes, positions, gates, feats)
         for r, c in zip(rows, cols):
-            pos = positions[c] if reliable[c] else np.full(2, np.nan)
-            self._correct(self.tracks[r], frame, boxes[c], pos, gates[c])
-            keys[c] = self.tracks[r].key
+            t = self.tracks[r]
+            if reliable[c] and self._same_size(t, boxes[c]) and self._plausible_step(t, frame, positions[c], gates[c]):
+                self._correct(t, frame, boxes[c], positions[c], gates[c])
+                if feats is not None:
+                    t.feature = feats[c].copy() if t.feature is None else 0.9 * t.feature + 0.1 * feats[c]
+            else:
+                self._coast_matched(t, frame)
+            keys[c] = t.key
         matched_boxes = boxes[cols] if len(cols) else np.zeros((0, 4))
         for c in np.setdiff1d(np.arange(len(boxes)), cols):
             if len(matched_boxes) and overlap_ratio(boxes[c:c + 1], matched_boxes).max() > self.duplicate_iou:
                 continue  # a second box on someone already matched
             if not reliable[c] or not np.all(np.isfinite(positions[c])):
                 continue  # no trustworthy position to start a person from
-            keys[c] = self._start(frame, boxes[c], positions[c], gates[c]).key
+            t = self._start(frame, boxes[c], positions[c], gates[c])
+            t.feature = None if feats is None else feats[c].copy()
+            keys[c] = t.key
             matched_boxes = np.vstack([matched_boxes, boxes[c]])
         self._age(frame, set(keys[keys != UNMATCHED].tolist()))
         return keys
@@ -114,6 +132,18 @@ class Tracker:
         boxes = [t.predict(frame)[1] for t in self.tracks if t.misses <= max_misses]
         return np.array(boxes).reshape(-1, 4)
 
+    def crowded(self, frame: int, boxes: np.ndarray, pad: float = 0.1) -> np.ndarray:
+        """For each box (N, 4): does it touch the predicted boxes of two or more confirmed tracks?
+        (People close together in the image, even where the detector sees only one box.)"""
+        boxes = np.asarray(boxes, float).reshape(-1, 4)
+        live = [t.predict(frame)[1] for t in self.tracks if t.confirmed and t.misses <= self.max_gap]
+        if len(live) < 2 or not len(boxes):
+            return np.zeros(len(boxes), bool)
+        pred = np.array(live)
+        w, h = (pred[:, 2] - pred[:, 0])[:, None], (pred[:, 3] - pred[:, 1])[:, None]
+        grown = pred + pad * np.hstack([-w, -h, w, h])
+        return (overlap_ratio(boxes, grown) > 0.05).sum(axis=1) >= 2
+
     def finish(self) -> list[Track]:
         """End every track; returns all confirmed tracks ever seen, by id."""
         self.ended.extend(self.tracks)
@@ -123,8 +153,9 @@ class Tracker:
     def fragments(self, max_gap: int) -> dict[int, int]:
         """After :meth:`finish`: ``{id: earlier id}`` for confirmed tracks that continue an earlier
         one (a person lost for longer than ``max_gap`` frames of the tracker, e.g. a long
-        occlusion): the earlier track, predicted to the later one's first frame, is within its
-        widened gate. Each track continues at most one, the nearest; chains resolve to the first."""
+        occlusion, or picked up afresh while their old track still coasted: up to
+        MAX_JOIN_OVERLAP frames of overlap): the earlier track, predicted to the later one's first
+        frame, is within its widened gate, and looks alike. Each track continues at most one, the nearest; chains resolve to the first."""
         done = sorted((t for t in self.ended if t.confirmed), key=lambda t: t.first_frame)
         joined: dict[int, int] = {}
         taken: set[int] = set()
@@ -132,10 +163,14 @@ class Tracker:
             best, best_d = None, 1.0
             for a in done:
                 gap = b.first_frame - a.last_frame
-                if a is b or a.id in taken or gap <= 0 or gap > max_gap:
+                if a is b or a.id in taken or gap < -MAX_JOIN_OVERLAP or gap > max_gap or b.first_frame <= a.first_frame:
                     continue
-                pred = a.pos + a.vel * gap
-                d = float(np.linalg.norm(pred - b.start_pos)) / (max(a.gate, b.gate) * (1 + self.gate_growth * gap))
+                if a.feature is not None and b.feature is not None and \
+                        np.linalg.norm(a.feature - b.feature) / self.feature_scale > self.max_feature_distance:
+                    continue  # looks like someone else
+                # from where it was heading, or from where it was (a velocity spoilt by an occlusion)
+                miss = min(np.linalg.norm(a.pos + a.vel * gap - b.start_pos), np.linalg.norm(a.pos - b.start_pos))
+                d = float(miss) / (max(a.gate, b.gate, JOIN_GATE) * (1 + self.gate_growth * abs(gap)))
                 if d < best_d:
                     best, best_d = a, d
             if best is not None:
@@ -144,7 +179,7 @@ class Tracker:
         return joined
 
     # ------------------------------------------------------------------ internals
-    def _assign(self, frame, boxes, positions, gates):
+    def _assign(self, frame, boxes, positions, gates, feats=None):
         if not self.tracks or not len(boxes):
             return np.zeros(0, int), np.zeros(0, int)
         pred = [t.predict(frame) for t in self.tracks]
@@ -158,6 +193,13 @@ class Tracker:
         no_pos = ~np.all(np.isfinite(positions), axis=1)
         cost = np.where(no_pos[None, :], 2.0 * (1.0 - iou), dist + (1.0 - iou))
         feasible = np.where(no_pos[None, :], iou > 0.3, dist <= 1.0)
+        if feats is not None:
+            have = [k for k, t in enumerate(self.tracks) if t.feature is not None]
+            if have:
+                tf = np.array([self.tracks[k].feature for k in have])
+                app = np.linalg.norm(tf[:, None, :] - feats[None, :, :], axis=2) / self.feature_scale
+                cost[have] += app
+                feasible[have] &= app <= self.max_feature_distance
         cost = np.where(feasible, cost, _INFEASIBLE)
         rows, cols = linear_sum_assignment(cost)
         ok = cost[rows, cols] < _INFEASIBLE
@@ -183,6 +225,29 @@ class Tracker:
         if not t.confirmed and t.hits >= self.min_hits:
             t.id = self._next_id
             self._next_id += 1
+
+    def _same_size(self, t: Track, box: np.ndarray, tolerance: float = 0.25) -> bool:
+        """Is the box about as tall as the track's last one? (Two people merged into one box,
+        or a box cut short, is not.)"""
+        if t.hits < self.min_hits:
+            return True
+        h_track, h_box = t.box[3] - t.box[1], box[3] - box[1]
+        return abs(h_box - h_track) <= tolerance * max(h_track, 1e-6)
+
+    def _plausible_step(self, t: Track, frame: int, pos: np.ndarray, gate: float) -> bool:
+        """Is the measured position within half a gate of the prediction? (A jump further, still
+        inside the gate, moves an established track only if it persists.)"""
+        if t.hits < 2 * self.min_hits or not np.all(np.isfinite(pos)):
+            return True
+        pred, _ = t.predict(frame)
+        return float(np.linalg.norm(pos - pred)) <= 0.5 * max(gate, t.gate) or t.misses > 0
+
+    def _coast_matched(self, t: Track, frame: int) -> None:
+        """Matched to a detection that cannot be trusted: stay on the prediction, count a hit."""
+        t.pos, t.box = t.predict(frame)
+        t.last_frame = frame
+        t.hits += 1
+        t.misses = 0
 
     def _start(self, frame, box, pos, gate) -> Track:
         t = Track(self._next_key, box.copy(), pos.copy(), frame, frame, gate=float(gate), start_pos=pos.copy())
@@ -231,3 +296,21 @@ def _intersection_and_areas(a, b):
 
 def _safe_ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
     return np.where(den > 0, num / np.where(den > 0, den, 1), 0.0)
+
+
+def torso_colours(frame: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Appearance of each boxed person (N, 3): the mean CIELAB colour of the box's torso part
+    (central 40 % of its width, 15-50 % of its height), lightness halved (light changes)."""
+    import cv2
+
+    out = np.zeros((len(boxes), 3))
+    h, w = frame.shape[:2]
+    for k, (x0, y0, x1, y1) in enumerate(np.asarray(boxes, float).reshape(-1, 4)):
+        bw, bh = x1 - x0, y1 - y0
+        a, b = int(np.clip(x0 + 0.3 * bw, 0, w - 1)), int(np.clip(x1 - 0.3 * bw, 1, w))
+        c, d = int(np.clip(y0 + 0.15 * bh, 0, h - 1)), int(np.clip(y0 + 0.5 * bh, 1, h))
+        patch = frame[c:max(d, c + 1), a:max(b, a + 1)]
+        small = cv2.resize(patch, (4, 6), interpolation=cv2.INTER_AREA)
+        lab = cv2.cvtColor(small, cv2.COLOR_BGR2LAB).reshape(-1, 3).astype(float).mean(axis=0)
+        out[k] = lab * np.array([0.5, 1.0, 1.0])
+    return out

@@ -1,0 +1,169 @@
+"""`stature measure` and measure_video: heights of rendered people against their truth, RESULT.json
+and CSV contracts, refused inputs; the per-frame height geometry (heights.py)."""
+
+import csv
+import json
+import os
+
+import numpy as np
+import pytest
+
+from _measure_media import render, rule_calibration, walker_scene
+from stature.calibration import Calibration
+from stature.camera import Camera
+from stature.cli import main
+from stature.errors import UserError
+from stature.evaluation import score_result
+from stature.heights import HeightMeter
+from stature.pipeline import MeasureOptions, measure_video
+from stature.result import CSV_COLUMNS
+
+os.environ.setdefault("STATURE_CACHE", "/tmp/stc")
+
+
+@pytest.fixture(scope="session")
+def scene_media(tmp_path_factory):
+    scene = walker_scene()
+    path, truth = render(scene, str(tmp_path_factory.mktemp("measure")))
+    return scene, path, truth
+
+
+@pytest.fixture(scope="session")
+def metric_run(scene_media, tmp_path_factory):
+    scene, path, truth = scene_media
+    out = tmp_path_factory.mktemp("metric")
+    csv_path = str(out / "frames.csv")
+    result = measure_video(path, Calibration(scene.image_size, camera=scene.camera), csv_path=csv_path)
+    return result, csv_path, truth
+
+
+# ---------------------------------------------------------------------- rendered scene (slow)
+@pytest.mark.slow
+def test_metric_finds_both_people_within_a_centimetre(metric_run):
+    result, _, truth = metric_run
+    score = score_result(result, truth)
+    assert score.found == 2 and not score.phantom_ids and not score.duplicate_ids
+    for p in score.people:
+        assert abs(p.error_m) < 0.012, (p.truth_id, p.height_m, p.true_height_m)
+        assert p.covered
+        lo, hi = p.interval_m
+        assert hi - lo < 0.08  # honest, not absurdly wide
+
+
+@pytest.mark.slow
+def test_result_and_csv_contracts(metric_run):
+    result, csv_path, _ = metric_run
+    for key in ("video", "frames", "method", "people", "per_frame"):
+        assert key in result
+    assert result["method"] == "metric" and result["frames"] == 75
+    ids = {p["id"] for p in result["people"]}
+    for p in result["people"]:
+        for key in ("id", "height_m", "interval_m", "first_frame", "last_frame", "frames"):
+            assert key in p
+        assert p["frames"] == sum(1 for r in result["per_frame"] if r["id"] == p["id"] and r["used"])
+        assert set(p["frames_not_used"]) <= {"cut by edge", "out of calibrated range", "occluded", "not upright",
+                                             "implausible"}
+    for r in result["per_frame"]:
+        assert r["id"] in ids and len(r["box"]) == 4 and set(r) >= {"frame", "id", "box", "height_m"}
+    json.dumps(result)
+    with open(csv_path, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert tuple(rows[0].keys()) == CSV_COLUMNS
+    used = [r for r in rows if r["used"] == "1"]
+    assert len(used) >= sum(p["frames"] for p in result["people"])
+    assert all(r["reason"] for r in rows if r["used"] == "0")
+    assert all(k in result["timing_ms"] for k in ("motion", "detector", "silhouette", "tracker", "total"))
+
+
+@pytest.mark.slow
+def test_rule_method_within_the_papers_physics(scene_media):
+    scene, path, truth = scene_media
+    result = measure_video(path, rule_calibration(scene.camera), MeasureOptions())
+    assert result["method"] == "rule" and result["rule"]
+    score = score_result(result, truth)
+    assert score.found == 2 and not score.phantom_ids
+    for p in score.people:
+        assert abs(p.error_m) < 0.08
+
+
+@pytest.mark.slow
+def test_cli_measure_writes_result_csv_and_table(scene_media, tmp_path, capsys):
+    scene, path, _ = scene_media
+    cal = tmp_path / "CAL.json"
+    Calibration(scene.image_size, camera=scene.camera).save(str(cal))
+    out, frames = tmp_path / "RESULT.json", tmp_path / "frames.csv"
+    assert main(["measure", path, "-c", str(cal), "-o", str(out), "--csv", str(frames), "--quiet"]) == 0
+    result = json.loads(out.read_text())
+    assert result["method"] == "metric" and len(result["people"]) == 2
+    assert frames.exists()
+    assert "95% interval" in capsys.readouterr().out
+
+
+# ---------------------------------------------------------------------- refused inputs
+def _tiny_video(path, size=(64, 48), n=3):
+    from stature.synth import VideoWriter
+
+    with VideoWriter(str(path), size, 25.0) as vw:
+        for _ in range(n):
+            vw.write(np.full((size[1], size[0], 3), 90, np.uint8))
+
+
+def test_video_of_another_size_is_refused_without_output(tmp_path, capsys):
+    video = tmp_path / "small.mp4"
+    _tiny_video(video)
+    cal = tmp_path / "CAL.json"
+    Calibration((640, 480), camera=Camera.from_pose((640, 480), 600, 2.0, 8.0)).save(str(cal))
+    out, frames = tmp_path / "RESULT.json", tmp_path / "f.csv"
+    assert main(["measure", str(video), "-c", str(cal), "-o", str(out), "--csv", str(frames), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "64x48" in err and "640x480" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists() and not frames.exists()
+    assert not [p for p in os.listdir(tmp_path) if p.startswith(".stature-")]
+
+
+def test_missing_inputs_and_wrong_method_are_user_errors(tmp_path, capsys):
+    cal = tmp_path / "CAL.json"
+    Calibration((640, 480), camera=Camera.from_pose((640, 480), 600, 2.0, 8.0)).save(str(cal))
+    assert main(["measure", str(tmp_path / "none.mp4"), "-c", str(cal), "-o", str(tmp_path / "r.json")]) == 2
+    assert "not found" in capsys.readouterr().err
+    video = tmp_path / "v.mp4"
+    _tiny_video(video, size=(640, 480))
+    assert main(["measure", str(video), "-c", str(tmp_path / "no.json"), "-o", str(tmp_path / "r.json")]) == 2
+    assert main(["measure", str(video), "-c", str(cal), "-o", str(tmp_path / "r.json"), "--method", "rule"]) == 2
+    assert "function rules" in capsys.readouterr().err
+    with pytest.raises(UserError):
+        HeightMeter(Calibration((640, 480), rules={"linear": {"params": {}}}), method="metric")
+
+
+# ---------------------------------------------------------------------- geometry (fast)
+def test_sole_under_head_moves_the_lowest_point_away_by_the_shoe_reach():
+    cam = Camera.from_pose((640, 480), 600, 2.5, 10.0)
+    meter = HeightMeter(Calibration((640, 480), camera=cam))
+    ground = np.array([[0.3, 6.0]])
+    lowest = cam.project(np.c_[ground, [0.0]])
+    towards = np.array([[0.0, -1.2]])  # walking straight at the camera: the toes reach furthest
+    across = np.array([[1.2, 0.0]])
+    for heading, reach in ((towards, (0.0325 + 0.082) * 1.75), (across, 0.029 * 1.75)):
+        sole = meter.sole_under_head(lowest, heading, np.array([1.75]))
+        moved = cam.ground_points(sole)[0, :2]
+        away = (ground[0] - cam.center[:2]) / np.linalg.norm(ground[0] - cam.center[:2])
+        assert (moved - ground[0]) @ away == pytest.approx(reach, abs=2e-3)
+    head = cam.project(np.array([[0.3, 6.0, 1.75]]))
+    h, in_range, m_per_px = meter.measure(head, lowest)
+    assert h[0] == pytest.approx(1.75, abs=1e-6) and in_range[0] and 0.005 < m_per_px[0] < 0.02
+    assert meter.plausible_box(np.r_[head[0] - [20, 0], lowest[0] + [20, 0]])
+    assert not meter.plausible_box(np.r_[head[0] - [20, -60], lowest[0] + [20, 0]])
+
+
+def test_rule_meter_refuses_out_of_range_and_uses_the_frames_vertical():
+    cam = Camera.from_pose((640, 480), 600, 2.0, 8.0)
+    meter = HeightMeter(rule_calibration(cam))
+    assert meter.method == "rule"
+    np.testing.assert_allclose(meter.up([100, 300]), [0, -1])
+    lo, hi = meter.calibration.valid_range_px
+    inside = np.array([[320, 480 - (lo + hi) / 2]])
+    outside = np.array([[320, 480 - hi - 20]])
+    h, ok, _ = meter.measure(np.vstack([inside, outside]) - [0, 100], np.vstack([inside, outside]))
+    assert ok.tolist() == [True, False]
+    positions, gates = meter.positions(inside)
+    np.testing.assert_allclose(positions, inside)
