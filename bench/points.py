@@ -84,7 +84,11 @@ def run_camera(spec, rng, args, gait: GaitModel, standing_stat: str):
         else:
             found = []
             for w in others:
-                result = measure_points(w.rows(with_height=False), cal, refine=args.measure == "each")
+                try:
+                    result = measure_points(w.rows(with_height=False), cal, refine=args.measure == "each")
+                except UserError as err:
+                    REFUSALS.append("measure: " + str(err).split(": ", 1)[-1].split(":")[0])
+                    continue
                 found.append((w, result["people"][0], result))
         for w, person, result in found:
             if standing_stat == "mean":

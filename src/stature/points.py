@@ -273,7 +273,7 @@ def measure_points(rows, calibration, refine: bool = True) -> dict:
 
     When the calibration has a parameter covariance (and ``refine``), the camera is refined jointly
     with the unknown standing heights (:func:`stature.walkers.fit_people`): the people in ``rows``
-    (all together up to 150 pairs, else each alone) sharpen the vanishing geometry, the
+    (all together up to 200 pairs, else each alone) sharpen the vanishing geometry, the
     calibration keeps the scale. Without one, the calibration's camera is used as it is.
 
     Per person: ``height_m`` = standing height (walking pairs raised by the gait model's mean dip;

@@ -14,7 +14,15 @@ base calibration's prior when one is given; Huber loss at 1.5 sigma against bad 
 roll are bounded (-20..85 deg, -45..45 deg), focal length and height are fitted as logarithms: no
 wrap-around. Starts: the head-foot lines' common point (the vertical vanishing point) fixes roll
 and focal x cot(tilt); a sweep over tilt and field of view, the camera height in closed form
-(heights scale with it), the best few starts refined.
+(heights scale with it), the best few starts refined. Walkers seen over a narrow range of
+distances can fit a camera below their heads (the horizon through their bodies) as well as the
+true one: the camera above heads is preferred unless the data are decisive, and the fit is
+refused when neither mode wins (:func:`_prefer_above_heads`).
+
+Measuring (:func:`fit_people`, used by :func:`stature.points.measure_points`): the calibration's
+covariance becomes the camera's prior and the measured people, of unknown height, are fitted with
+it in the same bundle; their head-foot lines sharpen the vanishing geometry that one walker fixes
+only roughly, the scale stays the walker's.
 
 What walkers can fix: the vertical vanishing point, the horizon and the metric scale (a planar
 homology: 5 numbers). So with the principal point at the image centre (default) the camera is
@@ -25,15 +33,18 @@ only with a wide spread of points: each is tried and kept only if BIC improves b
 Covariance format (shared with the marker calibration, read by :func:`stature.points.measure_points`)::
 
     camera_report["parameters"] = ["focal_px", "pitch_deg", "roll_deg", "camera_height_m", ...]
-    camera_report["covariance"] = [[...], ...]   # same order, natural units (px, deg, deg, m, px, px, 1)
+    camera_report["covariance"] = [[...], ...]   # same order, natural units (px, deg, m, px, 1)
 
 Parameter names are those of :data:`PARAMETERS`: ``focal_px`` (fx and fy scaled together),
 ``pitch_deg``, ``roll_deg`` (as :meth:`Camera.from_pose` / :meth:`Camera.angles_deg`),
 ``camera_height_m`` (camera centre Z), ``cx_px``, ``cy_px`` (principal point), ``k1``, ``k2`` (radial
 distortion coefficients). :func:`camera_with` moves a camera to given parameter values keeping yaw
 and the ground position; a reader ignores names it does not know (that marginalises them). Other
-``camera_report`` keys written here: ``values``, ``solved`` (all parameters, fixed ones too), ``sigmas``, ``mark_noise_px``, ``residuals_px``,
-``per_pair``, ``gait``, ``walker_dip_m``, ``ground_range_m``, ``model_selection``, ``warnings``.
+``camera_report`` keys written here: ``values``, ``solved`` (all parameters, fixed ones too),
+``sigmas``, ``mark_noise_px`` (read by measure-points as the marks' 1-sigma), ``residuals_px``,
+``per_pair``, ``gait`` (the :class:`GaitModel` used: measure-points uses the same one),
+``walker_dip_m``, ``ground_range_m`` (ground distances the walkers covered), ``model_selection``,
+``base_prior``, ``warnings``.
 """
 
 from __future__ import annotations
@@ -55,7 +66,7 @@ EXTENSIONS = {"k1": ("k1",), "cx": ("cx_px",)}
 _LOG = ("focal_px", "camera_height_m")
 _HUBER = 1.5  # sigmas
 _BIC_GAIN = 10.0
-_POOL_MAX_PAIRS = 150  # people refine the camera together up to this many pairs, else one by one
+_POOL_MAX_PAIRS = 200  # people refine the camera together up to this many pairs, else one by one
 _ABOVE_HEADS_M = 0.05  # a camera "above heads" is at least this much above the tallest walker
 _BELOW_HEADS_EVIDENCE = 25.0  # chi-square gain that overrules the preference for above heads
 MIN_PAIRS = 5
@@ -478,25 +489,35 @@ def _check_spread(data: _Data, sigma_px: float) -> None:
                         "person both near and far")
 
 
+def _at_limit(fit: _Fit, limits: dict) -> str | None:
+    """The first fitted parameter that ended on its bound, or None."""
+    values = camera_parameters(fit.camera)
+    for n in fit.names:
+        lo, hi = limits[n]
+        if min(values[n] - lo, hi - values[n]) < 1e-4 * (hi - lo):
+            return n
+    return None
+
+
 def _check_fit(fit: _Fit, cov: np.ndarray, limits: dict) -> list[str]:
     warnings = []
     sig = np.sqrt(np.clip(np.diag(cov), 0, None))
     vals = camera_parameters(fit.camera)
     rel = {n: sig[i] / vals[n] for i, n in enumerate(fit.names) if n in _LOG}
     ang = {n: sig[i] for i, n in enumerate(fit.names) if n in ("pitch_deg", "roll_deg")}
-    for i, n in enumerate(fit.names):
-        lo, hi = limits[n]
-        span = hi - lo
-        if vals[n] - lo < 1e-4 * span or hi - vals[n] < 1e-4 * span:
-            raise UserError(f"the walker points cannot fix the camera: its {n} ran to the limit "
-                            f"{lo if vals[n] - lo < hi - vals[n] else hi:g}; check the points and the image size")
+    stuck = _at_limit(fit, limits)
+    if stuck is not None:
+        lo, hi = limits[stuck]
+        raise UserError(f"the walker points cannot fix the camera: its {stuck} ran to the limit "
+                        f"{lo if vals[stuck] - lo < hi - vals[stuck] else hi:g}; check the points and the image size")
     if rel["focal_px"] > 0.5 or rel["camera_height_m"] > 0.3 or ang["pitch_deg"] > 15 or ang["roll_deg"] > 15:
         raise UserError(f"the walker points cannot fix the camera (focal length +-{100 * rel['focal_px']:.0f} %, "
                         f"tilt +-{ang['pitch_deg']:.1f} deg, height +-{100 * rel['camera_height_m']:.0f} %): mark the "
                         "walkers at more distances and across more of the image")
-    if rel["focal_px"] > 0.15 or ang["pitch_deg"] > 4:
+    if rel["focal_px"] > 0.15 or ang["pitch_deg"] > 4 or rel["camera_height_m"] > 0.08:
         warnings.append(f"the camera is weakly determined (focal length +-{100 * rel['focal_px']:.0f} %, tilt "
-                        f"+-{ang['pitch_deg']:.1f} deg): heights far from the walkers' path are less certain")
+                        f"+-{ang['pitch_deg']:.1f} deg, height +-{100 * rel['camera_height_m']:.0f} %): heights far "
+                        "from the walkers' path are less certain")
     return warnings
 
 
@@ -543,7 +564,11 @@ def _camera_priors(spec: dict, size) -> list[_Prior]:
 def fit_walkers(table: PointTable, image_size: tuple[int, int], base: Calibration | None = None,
                 gait: GaitModel | None = None, camera_priors: dict | None = None) -> tuple[Camera, dict]:
     """The camera fitted to walkers of known height, and its ``camera_report``. Pure; raises
-    :class:`UserError` when the points cannot fix the camera."""
+    :class:`UserError` when the points cannot fix the camera.
+
+    ``camera_priors``: optional Gaussian priors ``{name: (mean, sigma)}`` on :data:`PARAMETERS`
+    (``focal_px`` and ``camera_height_m`` on the log scale: sigma of the logarithm; a ``focal_px``
+    mean of None means a 65 deg field of view). None by default: the walkers alone decide."""
     gait = GaitModel() if gait is None else gait
     if table.height_m is None:
         raise UserError("walker points need the known height_m of each person")
@@ -591,10 +616,16 @@ def fit_walkers(table: PointTable, image_size: tuple[int, int], base: Calibratio
     bic = {"core": 2 * best.cost + len(names) * np.log(n_pix)}
     chosen = "core"
     if base is None:
+        # extensions keep to the mode chosen above and to a principal point near the centre
+        floor = float(np.nanmax(data.person_height)) + _ABOVE_HEADS_M
+        w = size[0]
+        trials = builder.limited(cx_px=((w - 1) / 2 - 0.1 * w, (w - 1) / 2 + 0.1 * w))
+        if best.camera.height_m >= floor:
+            trials = trials.limited(camera_height_m=(floor, builder.limits["camera_height_m"][1]))
         for ext, ext_names in EXTENSIONS.items():
-            trial = _bundle(builder, names + list(ext_names), {**start, **camera_parameters(best.camera)}, data,
+            trial = _bundle(trials, names + list(ext_names), {**start, **camera_parameters(best.camera)}, data,
                             gait, sigma, priors, latent0=best.x[len(names):], max_nfev=60)
-            if not trial.ok:
+            if not trial.ok or _at_limit(trial, trials.limits):
                 continue
             bic[ext] = 2 * trial.cost + len(trial.names) * np.log(n_pix)
             if bic[ext] < bic[chosen] - _BIC_GAIN:
