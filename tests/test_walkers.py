@@ -230,3 +230,15 @@ def test_csv_problems_are_one_line_errors(tmp_path):
             calibrate_from_walkers(str(err_path), (1280, 720))
         except UserError as err:
             assert "\n" not in str(err)
+
+
+def test_radial_distortion_is_fitted_only_when_the_points_show_it():
+    size = (1280, 720)
+    for k1, expect in ((-0.15, "k1"), (0.0, "core")):
+        truth = _camera(size, 90, 3.0, 15, 1.0, k1=k1)
+        rng = np.random.default_rng(0)
+        walks = [simulate_walk(truth, h, 30, rng, person=p) for p, h in (("a", 1.70), ("b", 1.80))]
+        camera, report = fit_walkers(_table(walks, size), size)
+        assert report["model_selection"]["chosen"] == expect
+        assert camera.dist[0] == pytest.approx(k1, abs=0.02)
+        assert ("k1" in report["parameters"]) == (expect == "k1")

@@ -13,8 +13,9 @@ error in ``mean_dip_m`` largely cancels between them.
 The standing height reported is ``robust mean of the per-pair heights + mean_dip_m`` (for rows
 marked walking; rows with ``walking = 0`` count as standing, no dip). Not the maximum or an upper
 quantile of the pairs: with ~1.5 px marks the noise of one pair is as large as the dip, so the
-maximum of 5-30 pairs reads high by an amount that depends on the number of pairs (see
-bench/points.py).
+maximum of 5-30 pairs reads high by an amount that depends on the number of pairs (in
+bench/points.py the maximum reads +4.6 cm, the 90th percentile +1.7 cm, the gait-corrected mean
++0.0 cm).
 """
 
 from __future__ import annotations

@@ -335,7 +335,6 @@ def _vertical_vanishing_point(data: _Data, size) -> np.ndarray:
     b = np.c_[(data.head - c) / s, np.ones(data.n)]
     L = np.cross(a, b)
     L /= np.linalg.norm(L[:, :2], axis=1, keepdims=True)
-    w = np.ones(data.n)
     v = np.linalg.svd(L)[2][-1]
     for _ in range(5):  # a few reweightings against bad marks
         r = np.abs(L @ v)
@@ -372,8 +371,8 @@ def _starts(builder: _Builder, data: _Data, gait: GaitModel, keep: int = 3) -> l
         focals = [w / 2 / np.tan(np.radians(fv) / 2) for fv in fovs]
         focals += [dist * np.tan(np.radians(t)) for dist in focal_from_vp]
         signs = [1.0, -1.0] if t <= 10 else [1.0]
+        lo, hi = builder.limits["focal_px"]
         for f in focals:
-            lo, hi = _bounds("focal_px", size)
             if not lo <= f <= hi:
                 continue
             for sgn in signs:
