@@ -12,7 +12,7 @@ from stature.camera import Camera
 from stature.cli import main
 from stature.errors import UserError
 from stature.points import GaitModel, measure_points, points_from_rows, read_points_csv, robust_mean
-from stature.walkers import calibrate_from_walkers
+from stature.walkers import calibrate_from_walkers, camera_parameters, camera_with
 
 SIZE = (1280, 720)
 TRUTH = Camera.from_pose(SIZE, fov_focal(SIZE[0], 65), 3.5, 18, 1.0)
@@ -125,3 +125,22 @@ def test_points_csv_reader(tmp_path):
         read_points_csv(str(path), need_height=False)
     with pytest.raises(UserError, match="no value for person"):
         points_from_rows([{"person": "", "frame": 1, "head_x": 1, "head_y": 1, "foot_x": 1, "foot_y": 9}], need_height=False)
+
+
+def test_fixed_camera_intervals_carry_the_calibration_covariance():
+    names = ["focal_px", "pitch_deg", "roll_deg", "camera_height_m"]
+    cov = np.diag(np.array([30.0, 0.5, 0.3, 0.05]) ** 2).tolist()
+    cal = Calibration(image_size=SIZE, camera=TRUTH, camera_report={"parameters": names, "covariance": cov})
+    w = simulate_walk(TRUTH, 1.75, 12, np.random.default_rng(9))
+    fixed = measure_points(w.rows(with_height=False), cal, refine=False)
+    assert fixed["camera_refined"] == "no" and not fixed["warnings"]
+    sigma = fixed["people"][0]["sigma_m"]["calibration"]
+    rng = np.random.default_rng(0)  # Monte Carlo over cameras drawn from the covariance
+    table = points_from_rows(w.rows(with_height=False), need_height=False)
+    base = camera_parameters(TRUTH)
+    draws = rng.multivariate_normal([base[n] for n in names], cov, 400)
+    means = [np.mean(camera_with(TRUTH, dict(zip(names, d))).heights(table.head, table.foot)) for d in draws]
+    assert sigma == pytest.approx(np.std(means), rel=0.2)
+    refined = measure_points(w.rows(with_height=False), cal)
+    assert refined["camera_refined"] == "per person"
+    assert abs(refined["people"][0]["height_m"] - 1.75) < 0.03

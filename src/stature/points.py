@@ -326,7 +326,7 @@ def measure_points(rows, calibration, refine: bool = True) -> dict:
             se_joint = float(joint["sigma_m"][j_person])
             se_cal = float(np.sqrt(max(se_joint**2 - se_pairs**2 - se_gait**2, 0.0)))
         else:
-            se_cal = 0.0
+            se_cal = propagated_sigma(camera, calibration, table.subset(m), w / np.sum(w))
         z = (standing[m] - mu) / tau[m]
         k_pairs = 1.959964
         if disp > 1.0 and n >= 2:
@@ -368,6 +368,26 @@ def measure_points(rows, calibration, refine: bool = True) -> dict:
         "per_point": per_point,
         "warnings": warnings,
     }
+
+
+def propagated_sigma(camera: Camera, calibration, table: PointTable, weights: np.ndarray) -> float:
+    """1-sigma of the ``weights``-weighted mean of the pairs' heights from the calibration's
+    parameter covariance (first order; 0 without one)."""
+    from .walkers import camera_parameters, camera_with
+
+    found = calibration_covariance(calibration)
+    if found is None:
+        return 0.0
+    names, cov = found
+    values = camera_parameters(camera)
+    y = camera.heights(table.head, table.foot)
+    grad = []
+    for i, n in enumerate(names):
+        step = max(0.1 * np.sqrt(max(cov[i, i], 0.0)), 1e-7 * max(1.0, abs(values[n])))
+        moved = camera_with(camera, {n: values[n] + step}).heights(table.head, table.foot)
+        grad.append(float(np.sum(weights * (moved - y)) / step))
+    g = np.array(grad)
+    return float(np.sqrt(max(g @ cov @ g, 0.0)))
 
 
 def _check_horizon(camera: Camera, table: PointTable) -> None:
