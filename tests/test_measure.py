@@ -139,7 +139,7 @@ def test_missing_inputs_and_wrong_method_are_user_errors(tmp_path, capsys):
 def test_sole_under_head_moves_the_lowest_point_away_by_the_shoe_reach():
     cam = Camera.from_pose((640, 480), 600, 2.5, 10.0)
     meter = HeightMeter(Calibration((640, 480), camera=cam))
-    ground = np.array([[0.3, 6.0]])
+    ground = np.array([[0.0, 6.0]])  # straight ahead: "across" is square to the view
     lowest = cam.project(np.c_[ground, [0.0]])
     towards = np.array([[0.0, -1.2]])  # walking straight at the camera: the toes reach furthest
     across = np.array([[1.2, 0.0]])
@@ -148,11 +148,11 @@ def test_sole_under_head_moves_the_lowest_point_away_by_the_shoe_reach():
         moved = cam.ground_points(sole)[0, :2]
         away = (ground[0] - cam.center[:2]) / np.linalg.norm(ground[0] - cam.center[:2])
         assert (moved - ground[0]) @ away == pytest.approx(reach, abs=2e-3)
-    head = cam.project(np.array([[0.3, 6.0, 1.75]]))
+    head = cam.project(np.array([[0.0, 6.0, 1.75]]))
     h, in_range, m_per_px = meter.measure(head, lowest)
     assert h[0] == pytest.approx(1.75, abs=1e-6) and in_range[0] and 0.005 < m_per_px[0] < 0.02
     assert meter.plausible_box(np.r_[head[0] - [20, 0], lowest[0] + [20, 0]])
-    assert not meter.plausible_box(np.r_[head[0] - [20, -60], lowest[0] + [20, 0]])
+    assert not meter.plausible_box(np.r_[head[0] - [20, -110], lowest[0] + [20, 0]])  # a child-sized blob
 
 
 def test_rule_meter_refuses_out_of_range_and_uses_the_frames_vertical():

@@ -35,22 +35,35 @@ class Candidate:
 
 def detect_people(detector, frame: np.ndarray) -> list[Candidate]:
     """The detector's person boxes, on square tiles when the frame is wide."""
+    return start_detecting(detector, frame)()
+
+
+def start_detecting(detector, frame: np.ndarray) -> Callable[[], list[Candidate]]:
+    """:func:`detect_people` started now, its candidates when the returned function is called: a
+    detector with ``submit`` (see detector.py) works on its own thread meanwhile."""
+    submit = getattr(detector, "submit", None)
     h, w = frame.shape[:2]
     if w <= MAX_TILE_ASPECT * h and h <= MAX_TILE_ASPECT * w:
-        det = detector(frame)
-        return [Candidate(b, float(s)) for b, s in zip(det.xyxy, det.confidence)]
-    side = min(w, h)
-    n = int(np.ceil(max(w, h) / side - 0.25)) + 1
-    starts = np.linspace(0, max(w, h) - side, n).round().astype(int)
-    boxes, scores = [], []
-    for s in starts:
-        tile = frame[:, s:s + side] if w > h else frame[s:s + side]
-        det = detector(np.ascontiguousarray(tile))
-        shift = np.array([s, 0, s, 0]) if w > h else np.array([0, s, 0, s])
-        boxes += list(det.xyxy + shift)
-        scores += list(det.confidence)
-    keep = suppress(np.array(boxes).reshape(-1, 4), np.array(scores))
-    return [Candidate(boxes[k], float(scores[k])) for k in keep]
+        tiles = [(np.zeros(4), frame)]
+    else:
+        side = min(w, h)
+        n = int(np.ceil(max(w, h) / side - 0.25)) + 1
+        starts = np.linspace(0, max(w, h) - side, n).round().astype(int)
+        tiles = [(np.array([s, 0, s, 0]) if w > h else np.array([0, s, 0, s]),
+                  np.ascontiguousarray(frame[:, s:s + side] if w > h else frame[s:s + side])) for s in starts]
+    running = [(shift, submit(tile) if submit else detector(tile)) for shift, tile in tiles]
+
+    def candidates() -> list[Candidate]:
+        found = [(shift, d.result() if submit else d) for shift, d in running]
+        if len(found) == 1:
+            det = found[0][1]
+            return [Candidate(b, float(s)) for b, s in zip(det.xyxy, det.confidence)]
+        boxes = [b for shift, det in found for b in det.xyxy + shift]
+        scores = [float(s) for _, det in found for s in det.confidence]
+        keep = suppress(np.array(boxes).reshape(-1, 4), np.array(scores))
+        return [Candidate(boxes[k], scores[k]) for k in keep]
+
+    return candidates
 
 
 def suppress(boxes: np.ndarray, scores: np.ndarray, overlap: float = 0.6) -> list[int]:
