@@ -166,6 +166,8 @@ def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, 
     disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
     opened = cv2.morphologyEx(person[:head_end].astype(np.uint8), cv2.MORPH_OPEN, disk)
     person[:head_end] = opened.astype(bool)
+    if not person.any():  # a small speck of a blob: the opening took it all
+        return None
     if bg is not None:
         person = _cut_ground_shadow(person, img, bg)
     return _person_components(person, core, box)
