@@ -37,6 +37,7 @@ class MeasureOptions:
     method: str | None = None  # None: the calibration's default (metric when it has a camera)
     rule: str | None = None  # None: the calibration's chosen rule
     detector_every: int = 1
+    detector_precision: str = "f32"  # "bf16": a third faster where the CPU has it, boxes move < 1 px
     min_score: float = 0.2  # detector: low scores kept, gated by foreground
     confident_score: float = 0.5
     confirm_score: float = 0.3  # a person must reach this detector score at least once
@@ -96,7 +97,7 @@ class HeightMeasurer:
         if detector is None:
             from .detector import SSDLitePersonDetector
 
-            detector = SSDLitePersonDetector(min_score=opts.min_score)
+            detector = SSDLitePersonDetector(min_score=opts.min_score, precision=opts.detector_precision)
         self.detector = detector
         self.motion = make_motion(opts.motion)
         self.tracker = Tracker(min_hits=opts.min_hits, max_gap=max(1, round(opts.max_gap_s * fps)))
