@@ -47,6 +47,7 @@ CAMERAS = [
     ((720, 480), 60, 6.0, 32, -1.5, 0.0),
 ]
 REFUSALS: list[str] = []
+QUALITY: list[tuple[float, float]] = []  # per calibration: view_height_sigma median, MAE of its measurements
 HEIGHTS = np.round(np.linspace(1.645, 1.845, 11), 4)
 
 
@@ -90,6 +91,7 @@ def run_camera(spec, rng, args, gait: GaitModel, standing_stat: str):
                     REFUSALS.append("measure: " + str(err).split(": ", 1)[-1].split(":")[0])
                     continue
                 found.append((w, result["people"][0], result))
+        start = len(errors)
         for w, person, result in found:
             if standing_stat == "mean":
                 est = person["height_m"]
@@ -99,6 +101,8 @@ def run_camera(spec, rng, args, gait: GaitModel, standing_stat: str):
             errors.append(est - w.height_m)
             lo, hi = person["interval_m"]
             covered.append(lo <= w.height_m <= hi)
+        view = (report.get("view_height_sigma") or {}).get("median_m", np.nan)
+        QUALITY.append((view, float(np.mean(np.abs(errors[start:]))) if len(errors) > start else np.nan))
     return np.array(errors), np.array(covered), refused, np.array(cam_err)
 
 
@@ -148,6 +152,12 @@ def main(argv=None) -> int:
           f"{100 * np.mean(cov):>5.1f}% {'':>7} {100 * np.mean(np.abs(cam)):>12.1f}")
     print(f"bias {100 * np.mean(err):+.2f} cm, RMSE {100 * np.sqrt(np.mean(err ** 2)):.2f} cm, "
           f"median |err| {100 * np.median(np.abs(err)):.2f} cm; {time.time() - t0:.0f} s")
+    q = np.array(QUALITY)
+    cuts = np.nanquantile(q[:, 0], [0, 1 / 3, 2 / 3, 1])
+    for lo, hi in zip(cuts[:-1], cuts[1:]):
+        sel = (q[:, 0] >= lo) & (q[:, 0] <= hi)
+        print(f"calibrations with view_height_sigma {100 * lo:.1f}-{100 * hi:.1f} cm: {int(sel.sum())}, "
+              f"MAE of their measurements {100 * np.nanmean(q[sel, 1]):.2f} cm")
     for reason in sorted(set(REFUSALS)):
         print(f"refused {REFUSALS.count(reason)}x: {reason}")
     return 0

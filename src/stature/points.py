@@ -370,23 +370,28 @@ def measure_points(rows, calibration, refine: bool = True) -> dict:
     }
 
 
+def height_gradients(camera: Camera, names, head: np.ndarray, foot: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """(pairs, parameters): derivative of each pair's height by each named camera parameter
+    (forward differences, steps a tenth of the parameters' sigmas)."""
+    from .walkers import camera_parameters, camera_with
+
+    values = camera_parameters(camera)
+    y = camera.heights(head, foot)
+    cols = []
+    for i, n in enumerate(names):
+        step = max(0.1 * np.sqrt(max(cov[i, i], 0.0)), 1e-7 * max(1.0, abs(values[n])))
+        cols.append((camera_with(camera, {n: values[n] + step}).heights(head, foot) - y) / step)
+    return np.column_stack(cols)
+
+
 def propagated_sigma(camera: Camera, calibration, table: PointTable, weights: np.ndarray) -> float:
     """1-sigma of the ``weights``-weighted mean of the pairs' heights from the calibration's
     parameter covariance (first order; 0 without one)."""
-    from .walkers import camera_parameters, camera_with
-
     found = calibration_covariance(calibration)
     if found is None:
         return 0.0
     names, cov = found
-    values = camera_parameters(camera)
-    y = camera.heights(table.head, table.foot)
-    grad = []
-    for i, n in enumerate(names):
-        step = max(0.1 * np.sqrt(max(cov[i, i], 0.0)), 1e-7 * max(1.0, abs(values[n])))
-        moved = camera_with(camera, {n: values[n] + step}).heights(table.head, table.foot)
-        grad.append(float(np.sum(weights * (moved - y)) / step))
-    g = np.array(grad)
+    g = weights @ height_gradients(camera, names, table.head, table.foot, cov)
     return float(np.sqrt(max(g @ cov @ g, 0.0)))
 
 

@@ -44,7 +44,7 @@ and the ground position; a reader ignores names it does not know (that marginali
 ``sigmas``, ``mark_noise_px`` (read by measure-points as the marks' 1-sigma), ``residuals_px``,
 ``per_pair``, ``gait`` (the :class:`GaitModel` used: measure-points uses the same one),
 ``walker_dip_m``, ``ground_range_m`` (ground distances the walkers covered), ``model_selection``,
-``base_prior``, ``warnings``.
+``base_prior``, ``view_height_sigma`` (:func:`view_height_sigma`), ``warnings``.
 """
 
 from __future__ import annotations
@@ -68,6 +68,7 @@ _HUBER = 1.5  # sigmas
 _BIC_GAIN = 10.0
 _POOL_MAX_PAIRS = 200  # people refine the camera together up to this many pairs, else one by one
 _ABOVE_HEADS_M = 0.05  # a camera "above heads" is at least this much above the tallest walker
+_VIEW_SIGMA_WARN_M = 0.03  # warn when heights across the view are less certain than this (1 sigma)
 _BELOW_HEADS_EVIDENCE = 25.0  # chi-square gain that overrules the preference for above heads
 MIN_PAIRS = 5
 DEFAULT_PRIORS: dict = {}
@@ -633,11 +634,39 @@ def fit_walkers(table: PointTable, image_size: tuple[int, int], base: Calibratio
             best = chosen_fit
     cov = _covariance(best)
     warnings += _check_fit(best, cov, builder.limits)
-    return best.camera, _report(best, cov, data, table, gait, sigma, bic, chosen, prior is not None, warnings)
+    view = view_height_sigma(best.camera, best.names, cov, float(np.nanmean(data.person_height)))
+    if view is not None and view["median_m"] > _VIEW_SIGMA_WARN_M:
+        warnings.append(f"across the view this calibration measures heights to +-{100 * view['median_m']:.1f} cm "
+                        f"(1 sigma, median; up to {100 * view['max_m']:.1f} cm): mark the walkers over more of the "
+                        "ground")
+    return best.camera, _report(best, cov, data, table, gait, sigma, bic, chosen, prior is not None, warnings,
+                                view)
+
+
+def view_height_sigma(camera: Camera, names, cov: np.ndarray, height_m: float = 1.75) -> dict | None:
+    """How well the calibration measures a person of ``height_m`` across the view: the 1-sigma of
+    their height from the parameter covariance at a 7 x 7 grid of foot positions where they would
+    be wholly in the image. ``{"median_m", "max_m", "n_positions"}`` or None if none fits."""
+    from .points import height_gradients
+
+    w, h = camera.image_size
+    fx, fy = np.meshgrid(np.linspace(0.08, 0.92, 7) * w, np.linspace(0.25, 0.97, 7) * h)
+    foot = np.c_[fx.ravel(), fy.ravel()]
+    ground = camera.ground_points(foot)
+    ok = np.isfinite(ground[:, 0])
+    if not np.any(ok):
+        return None
+    head = camera.project(ground[ok] + np.array([0.0, 0.0, height_m]))
+    inside = (head[:, 0] >= 0) & (head[:, 0] < w) & (head[:, 1] >= 0) & (head[:, 1] < foot[ok, 1] - 10)
+    if not np.any(inside):
+        return None
+    G = height_gradients(camera, names, head[inside], foot[ok][inside], cov)
+    sig = np.sqrt(np.clip(np.einsum("ij,jk,ik->i", G, cov, G), 0, None))
+    return {"median_m": float(np.median(sig)), "max_m": float(np.max(sig)), "n_positions": int(inside.sum())}
 
 
 def _report(fit: _Fit, cov, data: _Data, table: PointTable, gait: GaitModel, sigma: float, bic: dict,
-            chosen: str, used_prior: bool, warnings: list[str]) -> dict:
+            chosen: str, used_prior: bool, warnings: list[str], view: dict | None) -> dict:
     N, k = data.n, len(fit.names)
     cam = fit.camera
     vals = camera_parameters(cam)
@@ -673,6 +702,7 @@ def _report(fit: _Fit, cov, data: _Data, table: PointTable, gait: GaitModel, sig
         "model_selection": {"criterion": "BIC", "required_gain": _BIC_GAIN,
                             "bic": {m: float(v) for m, v in bic.items()}, "chosen": chosen},
         "base_prior": used_prior,
+        "view_height_sigma": view,
         "warnings": warnings,
     }
 
