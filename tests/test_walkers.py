@@ -242,3 +242,16 @@ def test_radial_distortion_is_fitted_only_when_the_points_show_it():
         assert report["model_selection"]["chosen"] == expect
         assert camera.dist[0] == pytest.approx(k1, abs=0.02)
         assert ("k1" in report["parameters"]) == (expect == "k1")
+
+
+def test_five_pairs_each_of_two_walkers_fix_the_camera_within_its_sigmas():
+    size = (720, 480)
+    truth = _camera(size, 60, 3.5, 20, -2.0)
+    want = camera_parameters(truth)
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        walks = [simulate_walk(truth, h, 5, rng, person=p, min_path_m=6.0) for p, h in (("a", 1.68), ("b", 1.82))]
+        camera, report = fit_walkers(_table(walks, size), size)
+        got = camera_parameters(camera)
+        for name in report["parameters"]:
+            assert abs(got[name] - want[name]) < 4 * report["sigmas"][name], (seed, name)
