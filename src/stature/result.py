@@ -163,11 +163,10 @@ class _AtomicCSV:
 
 
 # ---------------------------------------------------------------------- people and the result
-def is_phantom(record: PersonRecord, min_seen: int, min_score: float, min_foreground: float = 0.5) -> bool:
-    """A confirmed track that still is not a person: seen too briefly, never recognised as a
-    person by the detector (a moving blob only), or mostly without a body of pixels (a part of
-    someone who stands still in the background, a flicker)."""
-    return record.seen < min_seen or record.max_score < min_score or float(np.median(record.foreground)) < min_foreground
+def is_phantom(record: PersonRecord, min_seen: int, min_score: float) -> bool:
+    """A confirmed track that still is not a person: seen too briefly, or never recognised as a
+    person by the detector (a moving blob only)."""
+    return record.seen < min_seen or record.max_score < min_score
 
 
 STEP_PER_HEIGHT = 0.38  # a walker's step length over their height (0.36-0.45 in gait studies)
@@ -265,21 +264,27 @@ class Annotator:
         self.writer = VideoWriter(self.tmp, tuple(size), fps)
 
     def write(self, frame: np.ndarray, rows: list[tuple[int, FrameRow]]) -> None:
-        import cv2
-
-        out = frame.copy()
-        for pid, r in rows:
-            colour = (60, 220, 60) if r.used else (0, 160, 255)
-            x0, y0, x1, y1 = (int(round(v)) for v in r.box)
-            cv2.rectangle(out, (x0, y0), (x1, y1), colour, 1)
-            cv2.line(out, tuple(int(round(v)) for v in r.head), tuple(int(round(v)) for v in r.sole), colour, 1)
-            label = f"{pid} {r.height_m:.2f} m" if r.used else f"{pid} {r.reason}"
-            cv2.putText(out, label, (x0, max(10, y0 - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.4, colour, 1, cv2.LINE_AA)
-        self.writer.write(out)
+        self.writer.write(draw_rows(frame, rows))
 
     def close(self, ok: bool) -> None:
         self.writer.close()
         _finish_temporary(self.tmp, self.path, ok)
+
+
+def draw_rows(frame: np.ndarray, rows: list[tuple[int, FrameRow]]) -> np.ndarray:
+    """A copy of ``frame`` with each row's box, head-to-sole line, id and height (or the reason
+    the frame is not used) drawn on it."""
+    import cv2
+
+    out = frame.copy()
+    for pid, r in rows:
+        colour = (60, 220, 60) if r.used else (0, 160, 255)
+        x0, y0, x1, y1 = (int(round(v)) for v in r.box)
+        cv2.rectangle(out, (x0, y0), (x1, y1), colour, 1)
+        cv2.line(out, tuple(int(round(v)) for v in r.head), tuple(int(round(v)) for v in r.sole), colour, 1)
+        label = f"{pid} {r.height_m:.2f} m" if r.used else f"{pid} {r.reason}"
+        cv2.putText(out, label, (x0, max(10, y0 - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.4, colour, 1, cv2.LINE_AA)
+    return out
 
 
 def _finish_temporary(tmp: str, path: str, ok: bool) -> None:
