@@ -104,6 +104,7 @@ class HeightMeasurer:
         self.recorder = Recorder(csv_path)
         self.timer = StageTimer()
         self.n_frames = 0
+        self._given = 0  # frames given to update / push
         self._ahead: tuple | None = None  # (index, frame, detection in flight) of push()
 
     def start(self, samples: list[np.ndarray]) -> None:
@@ -151,6 +152,16 @@ class HeightMeasurer:
                             self.meter.rule if self.meter.method == "rule" else None, opts.motion, people, records,
                             self.timer.per_frame_ms(self.n_frames))
 
+    def person_now(self, person_id: int) -> dict | None:
+        """A confirmed person's summary so far (as in RESULT.json's people, this track alone);
+        None while they may still be a phantom or have too few usable frames."""
+        record = self.recorder.people.get(person_id)
+        if record is None:
+            return None
+        entries = summarise_people({person_id: record}, {person_id: [person_id]}, self.fps, min_seen=self.min_seen,
+                                   min_score=self.opts.confirm_score)
+        return entries[0] if entries and entries[0]["height_m"] is not None else None
+
     @property
     def min_seen(self) -> int:
         """Frames a track must be seen in to be a person."""
@@ -158,8 +169,10 @@ class HeightMeasurer:
 
     # ------------------------------------------------------------------ one frame
     def _detect(self, index: int, frame: np.ndarray):
-        """The detector started on a detector frame (None on the others)."""
-        if index % self.opts.detector_every:
+        """The detector started on every ``detector_every``-th frame given (None on the others;
+        counted, not by index: a live source skips frames)."""
+        self._given += 1
+        if (self._given - 1) % self.opts.detector_every:
             return None
         with self.timer("detector"):
             return start_detecting(self.detector, frame)
