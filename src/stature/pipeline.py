@@ -262,12 +262,14 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     for c, crowded in zip(candidates, tracker.crowded(index, boxes) | tracker.crowded(index, tight)):
         if crowded and c.reason != "cut by edge":
             c.reason = "occluded"  # two tracked people meet here: their pixels may merge
-    occluded = np.array([c.reason == "occluded" for c in candidates])
-    # people overlapping: their pixels merge, so each is tracked from its own detector box
+    occluded = np.array([c.reason in ("occluded", "not upright") for c in candidates])
+    # people overlapping (or pixels bent by a neighbour): each is tracked from its own detector box
     feet = np.where(occluded[:, None], np.c_[(boxes[:, 0] + boxes[:, 2]) / 2, boxes[:, 3]], lowest)
     positions, gates = meter.positions(feet)
     gates = np.where(occluded, 1.5 * gates, gates)
-    reliable = np.array([not c.reason for c in candidates])  # overlapping, cut or bent: rough
+    # overlapping, cut or bent: rough, unless the detector is sure of a box shaped like one person
+    # (people walking in pairs overlap all the time and must still be tracked)
+    reliable = np.array([not c.reason or _one_confident_person(c) for c in candidates])
     keys = tracker.update(index, boxes, positions, gates, reliable=reliable, features=torso_colours(frame, boxes))
     headings = _headings(tracker, keys, meter, fps)
     sole = meter.sole_under_head(lowest, headings, meter.measure(head, lowest)[0])
@@ -291,6 +293,13 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
         rows.append((pid, row))
     recorder.forget(tracker.alive_keys())
     return rows
+
+
+def _one_confident_person(c: Candidate, min_score: float = 0.5, min_aspect: float = 1.6) -> bool:
+    """A detector box the detector is sure of and as tall and narrow as one person: its bottom is
+    a trustworthy position even where the person's pixels merge with a neighbour's."""
+    w, h = c.box[2] - c.box[0], c.box[3] - c.box[1]
+    return c.source == "detector" and c.score >= min_score and c.reason != "cut by edge" and h >= min_aspect * w
 
 
 def _headings(tracker: Tracker, keys, meter: HeightMeter, fps: float) -> np.ndarray:

@@ -38,6 +38,9 @@ HEAD_FRACTION = 0.15  # the top part of the silhouette that is cleaned of specks
 HEAD_OPENING = 0.05  # ... by an opening with a disk of this diameter (of the height; a head is ~0.13)
 FEET_FRACTION = 0.1  # the bottom part of the silhouette where a cast shadow may join it
 _OPEN_KERNEL = np.ones((3, 3), np.uint8)
+# foreground thinner than this (pixels, vertically) is no body part: a fluttering tape or wire, a
+# line of compression residue; left in, it joins a person to the things it runs through
+_THIN_KERNEL = np.ones((5, 1), np.uint8)
 GROUND_SHADOW_DARKEST = 0.3  # a cast shadow keeps at least this share of the ground's brightness
 
 
@@ -146,7 +149,7 @@ CORE_INSET = (0.3, 0.1, 0.3, 0.2)  # the detector box's central part: surely the
 
 # ---------------------------------------------------------------------- person pixels
 def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, box) -> np.ndarray | None:
-    fg = m == FOREGROUND
+    fg = cv2.morphologyEx((m == FOREGROUND).astype(np.uint8), cv2.MORPH_OPEN, _THIN_KERNEL).astype(bool)
     shadow = m == SHADOW
     blob = _person_components(fg, core, box)
     if blob is None:
