@@ -48,7 +48,7 @@ class MeasureOptions:
     learn_every: int = 5
     min_hits: int = 3
     max_gap_s: float = 1.0
-    min_seen_s: float = 0.5  # a track seen for less time is no person
+    min_seen_s: float = 1.0  # a track seen for less time is no person (flicker, a part of someone)
     join_gap_s: float = 2.5  # a track starting this soon where an ended one was heading continues it
 
 
@@ -286,8 +286,7 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
             reason = "implausible"
         row = FrameRow(index, c.silhouette.box, c.silhouette.head, sole[k], float(heights[k]),
                        not reason, reason, float(m_per_px[k]), float(cal_sigma[k]),
-                       c.score if c.source == "detector" else 0.0, float(np.linalg.norm(headings[k])),
-                       c.silhouette.foreground)
+                       c.score if c.source == "detector" else 0.0, float(np.linalg.norm(headings[k])))
         pid = tracker.public_id(int(keys[k]))
         recorder.add(int(keys[k]), pid, row)
         rows.append((pid, row))

@@ -43,7 +43,6 @@ class FrameRow:
     calibration_sigma_m: float
     score: float = 0.0  # the detector's confidence (0: found by motion or prediction only)
     speed_mps: float = 0.0  # walking speed on the ground (0 when unknown or standing)
-    foreground: float = 1.0  # share of the box's core covered by the person's pixels
 
 
 @dataclass
@@ -55,7 +54,6 @@ class PersonRecord:
     m_per_px: list[float] = field(default_factory=list)
     calibration_sigma: list[float] = field(default_factory=list)
     speeds: list[float] = field(default_factory=list)
-    foreground: list[float] = field(default_factory=list)
     seen: int = 0
     max_score: float = 0.0
     first_frame: int = -1
@@ -76,7 +74,6 @@ class PersonRecord:
         self.last_frame = row.frame
         self.seen += 1
         self.max_score = max(self.max_score, row.score)
-        self.foreground.append(round(row.foreground, 3))
         if row.used:
             self.frames.append(row.frame)
             self.heights.append(row.height_m)
@@ -95,7 +92,6 @@ class PersonRecord:
         self.m_per_px += other.m_per_px
         self.calibration_sigma += other.calibration_sigma
         self.speeds += other.speeds
-        self.foreground += other.foreground
         self.seen += other.seen
         self.max_score = max(self.max_score, other.max_score)
         self.first_frame = min(self.first_frame, other.first_frame)

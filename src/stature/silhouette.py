@@ -41,7 +41,7 @@ _OPEN_KERNEL = np.ones((3, 3), np.uint8)
 # foreground thinner than this (pixels, vertically) is no body part: a fluttering tape or wire, a
 # line of compression residue; left in, it joins a person to the things it runs through
 _THIN_KERNEL = np.ones((5, 1), np.uint8)
-GROUND_SHADOW_DARKEST = 0.3  # a cast shadow keeps at least this share of the ground's brightness
+GROUND_SHADOW_DARKEST = 0.45  # a cast shadow keeps at least this share of the ground's brightness (darker: shoes)
 
 
 @dataclass(frozen=True)
