@@ -1,15 +1,19 @@
 """Video files and streams as iterators of frames, with a progress bar on stderr.
 
-``VideoSource`` opens a file (or camera index / URL), checks it is a readable video, and yields
-``(frame_index, bgr_frame)``. Bad input raises :class:`UserError` with one line.
+``VideoSource`` opens a file, checks it is a readable video, and yields ``(frame_index,
+bgr_frame)``. ``StreamSource`` does the same for a live source (a camera index or an RTSP/HTTP
+URL; a file is read once, as it is): it keeps only the newest frame when the reader falls behind,
+and reopens a stream that drops. Bad input raises :class:`UserError` with one line.
 """
 
 from __future__ import annotations
 
 import os
 import queue
+import re
 import sys
 import threading
+import time
 from dataclasses import dataclass
 from typing import Callable, Iterator
 
@@ -144,3 +148,149 @@ def _prefetched(path: str, stride: int, depth: int = 4) -> Iterator[tuple[int, n
             except queue.Empty:
                 pass
         thread.join()
+
+
+# ---------------------------------------------------------------------- live sources
+_URL = re.compile(r"^[a-zA-Z][a-zA-Z0-9+.-]*://")
+OPEN_TIMEOUT_MS = 10000  # how long opening or reading a stream may hang before it counts as dropped
+
+
+def is_stream(source: str) -> bool:
+    """A camera index ("0") or a URL (rtsp://, http://, ...), rather than a file."""
+    return str(source).isdigit() or bool(_URL.match(str(source)))
+
+
+def _log(message: str) -> None:
+    print(f"stature: {message}", file=sys.stderr, flush=True)
+
+
+class StreamSource:
+    """A live source as an iterator of ``(index, frame)``: a camera index, an RTSP/HTTP URL, or a
+    video file (read once, every frame).
+
+    Streams are read on a background thread that keeps only the newest frame, so a slow reader
+    sees the present, not a growing backlog; ``index`` counts the stream's frames (skipped ones
+    leave gaps). A stream that drops is reopened up to ``retries`` times in a row, waiting
+    ``backoff_s`` and doubling up to ``max_backoff_s``, with a line on stderr each time; the
+    frames lost meanwhile are counted in ``index`` at the stream's rate, so that tracks end across
+    the gap. ``lost`` tells whether the stream was given up."""
+
+    def __init__(self, source: str, *, retries: int = 5, backoff_s: float = 0.5, max_backoff_s: float = 8.0,
+                 log=_log):
+        self.source = str(source)
+        self.stream = is_stream(self.source)
+        self.retries, self.backoff_s, self.max_backoff_s = int(retries), float(backoff_s), float(max_backoff_s)
+        self.log = log
+        self.lost = False
+        if not self.stream:
+            self.info = VideoSource(self.source).info
+            return
+        cap = self._open()
+        if cap is None:
+            raise UserError(f"could not open the stream {self.source}")
+        ok, frame = cap.read()
+        if not ok or frame is None:
+            cap.release()
+            raise UserError(f"the stream {self.source} gives no frames")
+        h, w = frame.shape[:2]
+        fps = cap.get(cv2.CAP_PROP_FPS) or 0.0
+        self.info = VideoInfo(self.source, w, h, float(fps) if 0 < fps < 1000 else 25.0, 0)
+        self._cap, self._first = cap, frame
+
+    def _open(self):
+        if self.source.isdigit():
+            cap = cv2.VideoCapture(int(self.source))
+        else:
+            cap = cv2.VideoCapture(self.source, cv2.CAP_FFMPEG,
+                                   [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, OPEN_TIMEOUT_MS,
+                                    cv2.CAP_PROP_READ_TIMEOUT_MSEC, OPEN_TIMEOUT_MS])
+        if cap.isOpened():
+            return cap
+        cap.release()
+        return None
+
+    def frames(self) -> Iterator[tuple[int, np.ndarray]]:
+        if not self.stream:
+            yield from _prefetched(self.source, 1)
+            return
+        latest = _Latest()
+        stop = threading.Event()
+        thread = threading.Thread(target=self._read, args=(latest, stop), name="stature-stream", daemon=True)
+        thread.start()
+        try:
+            while True:
+                item = latest.take()
+                if item is None:
+                    return
+                yield item
+        finally:
+            stop.set()
+            thread.join(timeout=2 * OPEN_TIMEOUT_MS / 1000)
+
+    def _read(self, latest: "_Latest", stop: threading.Event) -> None:
+        """The reader thread: frames into ``latest``, reconnecting when the stream drops."""
+        cap, frame, index = self._cap, self._first, 0
+        self._cap = self._first = None
+        failures, dropped_at = 0, 0.0
+        try:
+            while not stop.is_set():
+                if frame is not None:
+                    if failures:
+                        self.log("stream reconnected")
+                        index += int(round((time.monotonic() - dropped_at) * self.info.fps))
+                        failures = 0
+                    latest.put((index, frame))
+                    index += 1
+                    ok, frame = cap.read()
+                    if ok and frame is not None:
+                        continue
+                    frame = None
+                if cap is not None:
+                    cap.release()
+                    cap = None
+                if failures >= self.retries:
+                    self.log(f"stream lost: no frames after {self.retries} attempts to reconnect")
+                    self.lost = True
+                    return
+                if not failures:
+                    dropped_at = time.monotonic()
+                wait = min(self.max_backoff_s, self.backoff_s * 2 ** failures)
+                failures += 1
+                self.log(f"stream dropped; reconnecting in {wait:.1f} s (attempt {failures} of {self.retries})")
+                if stop.wait(wait):
+                    return
+                cap = self._open()
+                if cap is not None:
+                    ok, frame = cap.read()
+                    frame = frame if ok else None
+        finally:
+            if cap is not None:
+                cap.release()
+            latest.close()
+
+
+class _Latest:
+    """A one-frame mailbox: ``put`` replaces what the reader has not taken yet."""
+
+    def __init__(self):
+        self._cond = threading.Condition()
+        self._item = None
+        self._closed = False
+
+    def put(self, item) -> None:
+        with self._cond:
+            self._item = item
+            self._cond.notify()
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify()
+
+    def take(self):
+        """The newest item, waiting for one; None once closed and empty."""
+        with self._cond:
+            while self._item is None and not self._closed:
+                self._cond.wait()
+            item, self._item = self._item, None
+            return item
