@@ -1,11 +1,9 @@
-"""Media for the live tests: a rendered people video, the same as an MPEG-TS file, and a local
+"""Media for the live tests: a people scene, its video as an MPEG-TS file, and a local
 HTTP server (127.0.0.1 only) that streams it and can drop connections part-way."""
 
 from __future__ import annotations
 
 import http.server
-import json
-import os
 import threading
 import time
 
@@ -21,18 +19,6 @@ def live_scene() -> synth.Scene:
     cam = Camera.from_pose((640, 480), 600, 2.0, 8.0)
     return synth.Scene("live-test", cam, people=(synth.crossing(cam, 1.74, 5.5, start_frame=25, speed_mps=1.6),),
                        people_frames=100, look=synth.Look(ground="pavers", seed=31), seed=31)
-
-
-def render(scene: synth.Scene, folder: str) -> tuple[str, dict]:
-    """(people.mp4, its truth) in ``folder``, rendered once."""
-    path = os.path.join(folder, f"{scene.name}.mp4")
-    truth_path = path + ".json"
-    if not os.path.exists(truth_path):
-        truth = synth.render_people_video(path, scene)
-        with open(truth_path, "w", encoding="utf-8") as f:
-            json.dump(truth, f)
-    with open(truth_path, encoding="utf-8") as f:
-        return path, json.load(f)
 
 
 def to_mpegts(video_path: str, ts_path: str, fps: int = 25) -> str:

@@ -11,7 +11,8 @@ import sys
 
 import pytest
 
-from _live_media import StreamServer, live_scene, render, to_mpegts
+from _live_media import StreamServer, live_scene, to_mpegts
+from _measure_media import render
 from stature.calibration import Calibration, load_calibration
 from stature.camera import Camera
 from stature.cli import main
