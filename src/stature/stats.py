@@ -76,6 +76,8 @@ def summarise_height(frames, heights, fps: float, m_per_px: float, noise_m: floa
     else:
         search = 0.15
     est = _segmented_gait_fit(y, step, search) if step else None
+    if est is not None and not (heights.min() - 0.02 <= est[0] <= heights.max() + 0.02):
+        est = None  # the harmonic curve ran off between sparse samples: no step peak is above them all
     if est is not None:
         value, se, dof, n_steps, dip = est
         mode = "walking"
