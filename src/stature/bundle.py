@@ -438,28 +438,37 @@ def height_sigma(camera: Camera, camera_report: dict, head_px, sole_px) -> np.nd
     """1-sigma of ``camera.heights(head_px, sole_px)`` from the calibration's parameter covariance
     (``camera_report["parameters"]`` / ``["covariance"]``; first-order propagation, names outside
     GLOBAL_NAMES are marginalised). Zeros when the report has no covariance."""
-    head_px = np.asarray(head_px, float).reshape(-1, 2)
-    sole_px = np.asarray(sole_px, float).reshape(-1, 2)
+    return height_sigma_model(camera, camera_report)(head_px, sole_px)
+
+
+def height_sigma_model(camera: Camera, camera_report: dict):
+    """:func:`height_sigma` as a function of ``(head_px, sole_px)``, the perturbed cameras built
+    once (for calling it on every frame of a video)."""
     report = camera_report or {}
     names, cov = list(report.get("parameters") or []), report.get("covariance")
-    if not names or cov is None:
-        return np.zeros(len(head_px))
-    cov = np.asarray(cov, float)
-    if cov.shape != (len(names), len(names)) or not np.all(np.isfinite(cov)):
-        return np.zeros(len(head_px))
-    keep = [i for i, n in enumerate(names) if n in GLOBAL_NAMES]
-    base = camera_with_parameters(camera, {})
-    current = {"focal_px": base.focal_px, "cx_px": base.K[0, 2], "cy_px": base.K[1, 2], "k1": base.dist[0],
-               "k2": base.dist[1], "camera_height_m": base.height_m, **base.angles_deg()}
-    grads = []
-    for i in keep:
-        name = names[i]
-        step = max(0.1 * np.sqrt(max(cov[i, i], 0.0)), 1e-7 * max(1.0, abs(current[name])))
-        up = camera_with_parameters(camera, {name: current[name] + step}).heights(head_px, sole_px)
-        down = camera_with_parameters(camera, {name: current[name] - step}).heights(head_px, sole_px)
-        grads.append((up - down) / (2 * step))
-    if not grads:
-        return np.zeros(len(head_px))
-    G = np.array(grads).T
-    sub = cov[np.ix_(keep, keep)]
-    return np.sqrt(np.clip(np.einsum("ij,jk,ik->i", G, sub, G), 0, None))
+    keep, pairs = [], []
+    if names and cov is not None:
+        cov = np.asarray(cov, float)
+        if cov.shape == (len(names), len(names)) and np.all(np.isfinite(cov)):
+            keep = [i for i, n in enumerate(names) if n in GLOBAL_NAMES]
+    if keep:
+        base = camera_with_parameters(camera, {})
+        current = {"focal_px": base.focal_px, "cx_px": base.K[0, 2], "cy_px": base.K[1, 2], "k1": base.dist[0],
+                   "k2": base.dist[1], "camera_height_m": base.height_m, **base.angles_deg()}
+        for i in keep:
+            name = names[i]
+            step = max(0.1 * np.sqrt(max(cov[i, i], 0.0)), 1e-7 * max(1.0, abs(current[name])))
+            pairs.append((step, camera_with_parameters(camera, {name: current[name] + step}),
+                          camera_with_parameters(camera, {name: current[name] - step})))
+        sub = cov[np.ix_(keep, keep)]
+
+    def sigma(head_px, sole_px) -> np.ndarray:
+        head_px = np.asarray(head_px, float).reshape(-1, 2)
+        sole_px = np.asarray(sole_px, float).reshape(-1, 2)
+        if not pairs:
+            return np.zeros(len(head_px))
+        G = np.array([(up.heights(head_px, sole_px) - down.heights(head_px, sole_px)) / (2 * step)
+                      for step, up, down in pairs]).T
+        return np.sqrt(np.clip(np.einsum("ij,jk,ik->i", G, sub, G), 0, None))
+
+    return sigma

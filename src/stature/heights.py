@@ -51,6 +51,7 @@ class HeightMeter:
                 have = ", ".join(sorted(calibration.rules))
                 raise UserError(f"calibration has no function rule {self.rule!r} (it has: {have})")
         self.image_height = calibration.image_size[1]
+        self._height_sigma = None  # bundle.height_sigma_model of the camera, when first needed
 
     # ------------------------------------------------------------------ geometry at a person
     def up(self, ground_px) -> np.ndarray:
@@ -129,9 +130,11 @@ class HeightMeter:
             report = self.calibration.camera_report or {}
             if not report.get("covariance"):
                 return np.zeros(len(head_px))
-            from .bundle import height_sigma
+            if self._height_sigma is None:  # the perturbed cameras, built once
+                from .bundle import height_sigma_model
 
-            return height_sigma(self.camera, report, head_px, sole_px)
+                self._height_sigma = height_sigma_model(self.camera, report)
+            return self._height_sigma(head_px, sole_px)
         fit = self.calibration.rules[self.rule]
         rms = float(fit.get("rms") or 0.0)
         return rms * np.linalg.norm(head_px - sole_px, axis=1)
