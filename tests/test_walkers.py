@@ -15,8 +15,9 @@ CASES = [
     ((1280, 720), 70, 3.0, 15, 2.0, 20, 1.5),
     ((720, 480), 60, 6.0, 30, -5.0, 25, 1.0),
     ((1280, 720), 55, 8.0, 40, 1.0, 30, 2.0),
-    ((720, 480), 75, 2.2, 5, 0.0, 30, 1.5),
+    ((720, 480), 60, 2.6, 5, 0.0, 30, 1.5),
     ((1280, 720), 45, 4.0, 20, 8.0, 12, 1.5),
+    ((1280, 720), 60, 2.2, 10, -3.0, 25, 1.0),
 ]
 
 
@@ -33,7 +34,9 @@ def test_recovers_camera_and_heights(case):
     size, hfov, height, tilt, roll, n_pairs, noise = case
     truth = _camera(size, hfov, height, tilt, roll)
     rng = np.random.default_rng(abs(hash(case)) % 2**32)
-    walker = simulate_walk(truth, 1.78, n_pairs, rng, noise_px=noise, n_outliers=1, min_path_m=6.0)
+    # the reference walker is marked where they are at least a sixth of the image tall
+    walker = simulate_walk(truth, 1.78, n_pairs, rng, noise_px=noise, n_outliers=1, min_path_m=6.0,
+                           min_height_px=size[1] / 6)
     camera, report = fit_walkers(_table([walker], size), size)
     got, want = camera_parameters(camera), camera_parameters(truth)
     sig = report["sigmas"]

@@ -69,6 +69,7 @@ _BIC_GAIN = 10.0
 _POOL_MAX_PAIRS = 200  # people refine the camera together up to this many pairs, else one by one
 _ABOVE_HEADS_M = 0.05  # a camera "above heads" is at least this much above the tallest walker
 _VIEW_SIGMA_WARN_M = 0.03  # warn when heights across the view are less certain than this (1 sigma)
+_VIEW_SIGMA_REFUSE_M = 0.08  # refuse a calibration whose heights across the view are this uncertain
 _BELOW_HEADS_EVIDENCE = 25.0  # chi-square gain that overrules the preference for above heads
 MIN_PAIRS = 5
 DEFAULT_PRIORS: dict = {}
@@ -536,7 +537,7 @@ def _prefer_above_heads(best: _Fit, builder: _Builder, names, starts, data: _Dat
     quick = min((_head_fit(above, names, s, data, gait, sigma, priors) for s in lifted), key=lambda cv: cv[0])
     alt = _bundle(above, names, quick[1], data, gait, sigma, priors)
     gain = 2 * (alt.cost - best.cost)
-    interior = alt.ok and alt.camera.height_m > floor * (1 + 1e-3)
+    interior = alt.ok and alt.camera.height_m > floor + 0.1
     if gain > _BELOW_HEADS_EVIDENCE:
         return best, builder, [f"the camera is {best.camera.height_m:.2f} m high, below the walkers' heads: the points "
                                "say so clearly; if it hangs higher, check the points and the image size"]
@@ -635,6 +636,10 @@ def fit_walkers(table: PointTable, image_size: tuple[int, int], base: Calibratio
     cov = _covariance(best)
     warnings += _check_fit(best, cov, builder.limits)
     view = view_height_sigma(best.camera, best.names, cov, float(np.nanmean(data.person_height)))
+    if view is not None and view["median_m"] > _VIEW_SIGMA_REFUSE_M:
+        raise UserError(f"the walker points fix the camera too loosely: heights across the view would be uncertain "
+                        f"by +-{100 * view['median_m']:.0f} cm (1 sigma, median); mark the walkers over more of the "
+                        "ground, near and far")
     if view is not None and view["median_m"] > _VIEW_SIGMA_WARN_M:
         warnings.append(f"across the view this calibration measures heights to +-{100 * view['median_m']:.1f} cm "
                         f"(1 sigma, median; up to {100 * view['max_m']:.1f} cm): mark the walkers over more of the "
@@ -646,7 +651,8 @@ def fit_walkers(table: PointTable, image_size: tuple[int, int], base: Calibratio
 def view_height_sigma(camera: Camera, names, cov: np.ndarray, height_m: float = 1.75) -> dict | None:
     """How well the calibration measures a person of ``height_m`` across the view: the 1-sigma of
     their height from the parameter covariance at a 7 x 7 grid of foot positions where they would
-    be wholly in the image. ``{"median_m", "max_m", "n_positions"}`` or None if none fits."""
+    be wholly in the image and at least a tenth of its height tall (smaller people are not marked).
+    ``{"median_m", "max_m", "n_positions"}`` or None if none fits."""
     from .points import height_gradients
 
     w, h = camera.image_size
@@ -657,7 +663,7 @@ def view_height_sigma(camera: Camera, names, cov: np.ndarray, height_m: float = 
     if not np.any(ok):
         return None
     head = camera.project(ground[ok] + np.array([0.0, 0.0, height_m]))
-    inside = (head[:, 0] >= 0) & (head[:, 0] < w) & (head[:, 1] >= 0) & (head[:, 1] < foot[ok, 1] - 10)
+    inside = (head[:, 0] >= 0) & (head[:, 0] < w) & (head[:, 1] >= 0) & (head[:, 1] < foot[ok, 1] - 0.1 * h)
     if not np.any(inside):
         return None
     G = height_gradients(camera, names, head[inside], foot[ok][inside], cov)
