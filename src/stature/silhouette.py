@@ -152,7 +152,7 @@ def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, 
     fg = cv2.morphologyEx((m == FOREGROUND).astype(np.uint8), cv2.MORPH_OPEN, _THIN_KERNEL).astype(bool)
     shadow = m == SHADOW
     blob = _person_components(fg, core, box)
-    if blob is None:
+    if blob is None or not blob.any():
         return None
     rows = np.flatnonzero(blob.any(axis=1))
     top, bottom = rows[0], rows[-1]
