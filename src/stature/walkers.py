@@ -613,39 +613,48 @@ def fit_walkers(table: PointTable, image_size: tuple[int, int], base: Calibratio
     if base is None:
         best, builder, note = _prefer_above_heads(best, builder, names, starts, data, gait, sigma, priors)
         warnings += note
-        start = camera_parameters(best.camera)
-    bic = {"core": 2 * best.cost + len(names) * np.log(n_pix)}
-    chosen = "core"
+    bic, chosen = {"core": 2 * best.cost + len(names) * np.log(n_pix)}, "core"
     if base is None:
-        # extensions keep to the mode chosen above and to a principal point near the centre
-        floor = float(np.nanmax(data.person_height)) + _ABOVE_HEADS_M
-        w = size[0]
-        trials = builder.limited(cx_px=((w - 1) / 2 - 0.1 * w, (w - 1) / 2 + 0.1 * w))
-        if best.camera.height_m >= floor:
-            trials = trials.limited(camera_height_m=(floor, builder.limits["camera_height_m"][1]))
-        for ext, ext_names in EXTENSIONS.items():
-            trial = _bundle(trials, names + list(ext_names), {**start, **camera_parameters(best.camera)}, data,
-                            gait, sigma, priors, latent0=best.x[len(names):], max_nfev=60)
-            if not trial.ok or _at_limit(trial, trials.limits):
-                continue
-            bic[ext] = 2 * trial.cost + len(trial.names) * np.log(n_pix)
-            if bic[ext] < bic[chosen] - _BIC_GAIN:
-                chosen, chosen_fit = ext, trial
-        if chosen != "core":
-            best = chosen_fit
+        best, bic, chosen = _try_extensions(best, builder, names, data, gait, sigma, priors, bic)
     cov = _covariance(best)
     warnings += _check_fit(best, cov, builder.limits)
     view = view_height_sigma(best.camera, best.names, cov, float(np.nanmean(data.person_height)))
+    warnings += _check_view(view)
+    return best.camera, _report(best, cov, data, table, gait, sigma, bic, chosen, prior is not None, warnings,
+                                view)
+
+
+def _try_extensions(best: _Fit, builder: _Builder, names, data: _Data, gait: GaitModel, sigma: float, priors,
+                    bic: dict) -> tuple[_Fit, dict, str]:
+    """Free k1 or cx in turn (keeping to the chosen above/below-heads mode and a principal point
+    within 10 % of the width of the centre); keep the best if BIC gains more than ``_BIC_GAIN``."""
+    floor = float(np.nanmax(data.person_height)) + _ABOVE_HEADS_M
+    w = builder.size[0]
+    trials = builder.limited(cx_px=((w - 1) / 2 - 0.1 * w, (w - 1) / 2 + 0.1 * w))
+    if best.camera.height_m >= floor:
+        trials = trials.limited(camera_height_m=(floor, builder.limits["camera_height_m"][1]))
+    n_pix = 4 * data.n
+    chosen, chosen_fit = "core", best
+    for ext, ext_names in EXTENSIONS.items():
+        trial = _bundle(trials, names + list(ext_names), camera_parameters(best.camera), data, gait, sigma, priors,
+                        latent0=best.x[len(names):], max_nfev=60)
+        if not trial.ok or _at_limit(trial, trials.limits):
+            continue
+        bic[ext] = 2 * trial.cost + len(trial.names) * np.log(n_pix)
+        if bic[ext] < bic[chosen] - _BIC_GAIN:
+            chosen, chosen_fit = ext, trial
+    return chosen_fit, bic, chosen
+
+
+def _check_view(view: dict | None) -> list[str]:
     if view is not None and view["median_m"] > _VIEW_SIGMA_REFUSE_M:
         raise UserError(f"the walker points fix the camera too loosely: heights across the view would be uncertain "
                         f"by +-{100 * view['median_m']:.0f} cm (1 sigma, median); mark the walkers over more of the "
                         "ground, near and far")
     if view is not None and view["median_m"] > _VIEW_SIGMA_WARN_M:
-        warnings.append(f"across the view this calibration measures heights to +-{100 * view['median_m']:.1f} cm "
-                        f"(1 sigma, median; up to {100 * view['max_m']:.1f} cm): mark the walkers over more of the "
-                        "ground")
-    return best.camera, _report(best, cov, data, table, gait, sigma, bic, chosen, prior is not None, warnings,
-                                view)
+        return [f"across the view this calibration measures heights to +-{100 * view['median_m']:.1f} cm "
+                f"(1 sigma, median; up to {100 * view['max_m']:.1f} cm): mark the walkers over more of the ground"]
+    return []
 
 
 def view_height_sigma(camera: Camera, names, cov: np.ndarray, height_m: float = 1.75) -> dict | None:
