@@ -7,9 +7,17 @@ is calibrated from one person alone (their known standing height) and the ten ot
 measured; every person takes the calibrator's role once. Printed: per camera MAE and worst
 absolute error, overall MAE, worst, and the 95 % intervals' coverage.
 
-    python bench/points.py                 # the protocol above
-    python bench/points.py --lean 0.03     # plus 3 cm head-over-foot sway per pair
-    python bench/points.py --no-gait-model # calibrate and measure ignoring the gait dip
+    python bench/points.py                   # the protocol above
+    python bench/points.py --measure pooled  # the ten measured together (they all refine the camera)
+    python bench/points.py --measure fixed   # the walker's camera as it is (no refinement)
+    python bench/points.py --lean 0.03       # plus 3 cm head-over-foot sway per pair
+    python bench/points.py --no-gait-model   # calibrate and measure ignoring the gait dip
+    python bench/points.py --standing max    # standing height = max of the pairs (reads high)
+
+People walk straight through the view (from one side of the visible ground to the other) and are
+marked where at least 12 % of the image tall. A calibration the library refuses (one walker seen
+at one distance, or fixing the camera too loosely) is counted under "refused": its camera's ten
+measurements are then missing from the table, as they would be in practice.
 """
 
 from __future__ import annotations
