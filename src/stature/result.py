@@ -191,7 +191,7 @@ def join_fragments(people: dict[int, PersonRecord], joined: dict[int, int]) -> t
 
 
 def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int]], fps: float, min_seen: int,
-                     min_score: float = 0.3, min_used: int = 3) -> list[dict]:
+                     min_score: float = 0.3, min_used: int = 5) -> list[dict]:
     """One entry per real person (tracks seen at least ``min_seen`` frames), by first appearance;
     a person's id is their first track's id (the CSV's ids are track ids: see ``track_ids``)."""
     out = []
