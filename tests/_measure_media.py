@@ -36,19 +36,19 @@ def render(scene: synth.Scene, folder: str) -> tuple[str, dict]:
         return path, json.load(f)
 
 
-def rule_calibration(camera: Camera, n: int = 25) -> Calibration:
+def rule_calibration(camera: Camera, n: int = 40) -> Calibration:
     """What a marker sweep straight ahead of the camera would give the paper's rules: Cf against
-    the ground-contact distance from the frame's bottom, from 3 m to where the marker is 20 px."""
+    the ground-contact distance from the frame's bottom, from 2 m to where the marker is 14 px."""
     w, h = camera.image_size
     d_px, cf = [], []
     fwd = camera.R.T @ np.array([0, 0, 1.0])
     fwd = np.array([fwd[0], fwd[1], 0]) / np.hypot(fwd[0], fwd[1])
-    for dist in np.linspace(3.0, 14.0, n):
+    for dist in np.linspace(2.0, 20.0, n):
         base = camera.center * np.array([1, 1, 0]) + dist * fwd
         lo, hi = camera.project(np.stack([base + [0, 0, MARGIN_M], base + [0, 0, MARGIN_M + MARKER_M]]))
         ground = camera.project(base[None])[0]
         size_px = float(np.linalg.norm(hi - lo))
-        if size_px < 20 or not (0 <= ground[1] < h):
+        if size_px < 14 or not (0 <= ground[1] < h):
             continue
         d_px.append(float(distance_from_bottom(ground[1], h)))
         cf.append(MARKER_M / size_px)

@@ -31,6 +31,10 @@ FOOT_HALF_LENGTH = 0.082
 FOOT_HALF_BREADTH = 0.029
 FOOT_AHEAD = 0.0325
 WALKING_MPS = 0.3
+# The paper's Cf x pixel height takes the scale of a small object near the ground for the whole
+# body; a camera looking down magnifies the upper body (nearer to it), a few per cent of the
+# height at 10-18 deg of tilt on the rendered scenes: the rule method's own error, 1 sigma.
+RULE_MODEL_FRAC = 0.03
 GATE_PX = 12.0  # how far (pixels) a sole may jump between frames (a foot lost, a foot found)  # slower: standing, taken to face the camera
 
 
@@ -123,7 +127,8 @@ class HeightMeter:
 
         metric: the camera's parameter covariance propagated (``bundle.height_sigma``); zero when
         the calibration carries none (a camera given as known). rule: the chosen rule's residual
-        RMS of Cf times the pixel height (the rule's own misfit at any distance)."""
+        RMS of Cf times the pixel height (the rule's misfit at any distance), and never less than
+        RULE_MODEL_FRAC of the height (what the rule cannot know: perspective along the body)."""
         head_px = np.asarray(head_px, float).reshape(-1, 2)
         sole_px = np.asarray(sole_px, float).reshape(-1, 2)
         if self.method == "metric":
@@ -137,4 +142,5 @@ class HeightMeter:
             return self._height_sigma(head_px, sole_px)
         fit = self.calibration.rules[self.rule]
         rms = float(fit.get("rms") or 0.0)
-        return rms * np.linalg.norm(head_px - sole_px, axis=1)
+        misfit = rms * np.linalg.norm(head_px - sole_px, axis=1)
+        return np.maximum(misfit, RULE_MODEL_FRAC * np.abs(np.nan_to_num(np.asarray(heights, float))))
