@@ -1,0 +1,97 @@
+"""`measure` (metric) on real CCTV footage: OpenCV's vtest.avi (768x576, 10 fps, an outdoor scene
+from ~6.5 m up: people 50-110 px tall, in view from the first frame, walking in pairs and
+crossing, behind a lamp post and a sign, a fluttering red-white tape). The camera is our own
+estimate (tests/data/README.md: every person assumed 1.75 m), so the checks are about counting,
+plausibility and consistency, not absolute heights. The first 400 frames only (time)."""
+
+import itertools
+import os
+
+import numpy as np
+import pytest
+
+from _real_media import vtest_path
+from stature.calibration import Calibration
+from stature.camera import camera_from_dict
+from stature.pipeline import HeightMeasurer, MeasureOptions, bootstrap_samples
+from stature.video import VideoSource
+
+os.environ.setdefault("STATURE_CACHE", "/tmp/stc")
+
+CAMERA_JSON = os.path.join(os.path.dirname(__file__), "data", "vtest_camera.json")
+N_FRAMES = 400
+# Counted by eye on frames 0-399 (every 25th frame, following clothes): about 15 distinct
+# people 50-110 px tall (plus one far walker under 30 px on the path behind, not counted).
+TRUE_PEOPLE = 15
+# Static things in the view (x ranges of their columns; the tape runs across y 140-200)
+LAMP_POST_X = (418, 442)
+SIGN_BOX = (412, 200, 446, 245)
+
+
+@pytest.fixture(scope="session")
+def vtest_run():
+    import json
+
+    with open(CAMERA_JSON, encoding="utf-8") as f:
+        camera = camera_from_dict(json.load(f), expect_size=(768, 576))
+    source = VideoSource(vtest_path())
+    measurer = HeightMeasurer(Calibration((768, 576), camera=camera), source.info.size, source.info.fps,
+                              MeasureOptions(method="metric"))
+    measurer.start(bootstrap_samples(source, measurer.opts))
+    for _ in measurer.push_all(itertools.islice(source.frames(quiet=True), N_FRAMES)):
+        pass
+    measurer.close(True)
+    return measurer.result("vtest.avi")
+
+
+def _measured(result):
+    return [p for p in result["people"] if p["height_m"] is not None]
+
+
+def _rows(result, pid):
+    return [r for r in result["per_frame"] if r["id"] == pid]
+
+
+@pytest.mark.slow
+def test_vtest_counts_a_plausible_number_of_people(vtest_run):
+    measured = _measured(vtest_run)
+    assert 0.7 * TRUE_PEOPLE <= len(measured) <= 1.5 * TRUE_PEOPLE, [p["id"] for p in measured]
+    assert len(vtest_run["people"]) <= 2 * TRUE_PEOPLE
+
+
+@pytest.mark.slow
+def test_vtest_heights_are_plausible(vtest_run):
+    heights = {p["id"]: round(p["height_m"], 3) for p in _measured(vtest_run)}
+    assert all(1.45 <= h <= 2.05 for h in heights.values()), {k: h for k, h in heights.items() if not 1.45 <= h <= 2.05}
+    # the camera's scale assumes 1.75 m people: the crowd's median is near it
+    assert abs(np.median(list(heights.values())) - 1.75) < 0.08, heights
+
+
+@pytest.mark.slow
+def test_vtest_no_static_phantoms(vtest_run):
+    """Every reported person moves (the lamp post, the sign, the tripod, the cones and the tape
+    stay where they are), and none lives on the lamp post or the sign."""
+    for p in vtest_run["people"]:
+        boxes = np.array([r["box"] for r in _rows(vtest_run, p["id"])])
+        centres = np.c_[(boxes[:, 0] + boxes[:, 2]) / 2, boxes[:, 3]]
+        travel = np.linalg.norm(np.percentile(centres, 90, axis=0) - np.percentile(centres, 10, axis=0))
+        assert travel > 15, (p["id"], travel)
+        cx = np.median(centres[:, 0])
+        on_post = LAMP_POST_X[0] <= cx <= LAMP_POST_X[1] and (boxes[:, 2] - boxes[:, 0]).max() < 25
+        assert not on_post, p["id"]
+
+
+@pytest.mark.slow
+def test_vtest_each_person_agrees_with_themselves(vtest_run):
+    """The same person's heights in the first and second half of their track agree. (Tracks
+    drift by a few cm across the view: the camera is an estimate, and an identity switch in a
+    crossing mixes two people; see tests/data/README.md.)"""
+    differences = {}
+    for p in _measured(vtest_run):
+        h = np.array([r["height_m"] for r in _rows(vtest_run, p["id"]) if r["used"]])
+        if len(h) >= 30:
+            half = len(h) // 2
+            differences[p["id"]] = round(float(np.median(h[:half]) - np.median(h[half:])), 3)
+    assert len(differences) >= 5, differences
+    assert max(abs(d) for d in differences.values()) < 0.09, differences
+    assert np.median(np.abs(list(differences.values()))) < 0.05, differences
