@@ -30,12 +30,12 @@ PLAUSIBLE_M = (0.4, 2.6)  # a per-frame height outside this is a failed measurem
 FOOT_HALF_LENGTH = 0.082
 FOOT_HALF_BREADTH = 0.029
 FOOT_AHEAD = 0.0325
-WALKING_MPS = 0.3
+WALKING_MPS = 0.3  # slower: standing, taken to face the camera
 # The paper's Cf x pixel height takes the scale of a small object near the ground for the whole
 # body; a camera looking down magnifies the upper body (nearer to it), a few per cent of the
 # height at 10-18 deg of tilt on the rendered scenes: the rule method's own error, 1 sigma.
 RULE_MODEL_FRAC = 0.03
-GATE_PX = 12.0  # how far (pixels) a sole may jump between frames (a foot lost, a foot found)  # slower: standing, taken to face the camera
+GATE_PX = 12.0  # how far (pixels) a sole may jump between frames (a foot lost, a foot found)
 
 
 class HeightMeter:
