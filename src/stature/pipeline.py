@@ -81,10 +81,12 @@ class HeightMeasurer:
     ``start(samples)`` learns the empty scene from frames sampled over the first seconds (see
     :func:`bootstrap_samples`); ``update(index, frame)`` measures one frame and returns its rows
     ``[(person id, FrameRow)]`` (id -1 while a track is not yet confirmed); ``close(ok)`` ends the
-    CSV; ``result(name)`` is RESULT.json's content. ``push(index, frame)`` is ``update`` with the
-    detector one frame ahead: it starts detecting people in this frame (on the detector's own
-    thread), measures the frame before, and returns ``[(index, frame, rows)]`` of the frames done;
-    ``flush()`` finishes the last one. Both give the same rows."""
+    CSV; ``result(name)`` is RESULT.json's content. ``push(index, frame)`` is ``update`` one frame
+    ahead: it starts detecting people in this frame (on the detector's own thread) and its
+    background subtraction (on a worker thread, unless the frame before teaches the background
+    model, which must come first), measures the frame before, and returns ``[(index, frame,
+    rows)]`` of the frames done; ``flush()`` finishes the last one. Both give the same rows: the
+    background model sees the same calls in the same order."""
 
     def __init__(self, calibration: Calibration, size, fps: float, options: MeasureOptions | None = None,
                  csv_path: str | None = None, detector=None):
@@ -105,7 +107,8 @@ class HeightMeasurer:
         self.timer = StageTimer()
         self.n_frames = 0
         self._given = 0  # frames given to update / push
-        self._ahead: tuple | None = None  # (index, frame, detection in flight) of push()
+        self._ahead: tuple | None = None  # (index, frame, detection, motion) in flight, of push()
+        self._worker = None  # the thread pool that push() runs background subtraction on
 
     def start(self, samples: list[np.ndarray]) -> None:
         """Seed the background model from sample frames of the first seconds (people's boxes left
@@ -118,20 +121,26 @@ class HeightMeasurer:
             self.motion.seed(background, noise_variance(samples, background, boxes))
 
     def update(self, index: int, frame: np.ndarray) -> list:
-        return self._measure(index, frame, self._detect(index, frame))
+        return self._measure(index, frame, self._detect(index, frame), self._motion(frame))
 
     def push(self, index: int, frame: np.ndarray) -> list[tuple[int, np.ndarray, list]]:
         detection = self._detect(index, frame)  # runs while the frame before is measured
+        before = self._ahead
+        motion = None
+        if before is not None and not self._learns(before[0]):
+            motion = self._in_worker(self._motion, frame)  # ... and so does this
         done = self.flush()
-        self._ahead = (index, frame, detection)
+        if motion is None:  # after the background model has learnt from the frame before
+            motion = self._in_worker(self._motion, frame)
+        self._ahead = (index, frame, detection, motion)
         return done
 
     def flush(self) -> list[tuple[int, np.ndarray, list]]:
         if self._ahead is None:
             return []
-        index, frame, detection = self._ahead
+        index, frame, detection, motion = self._ahead
         self._ahead = None
-        return [(index, frame, self._measure(index, frame, detection))]
+        return [(index, frame, self._measure(index, frame, detection, motion.result()))]
 
     def push_all(self, frames):
         """``push`` every ``(index, frame)`` of an iterable, then ``flush``: yields what is done."""
@@ -141,6 +150,9 @@ class HeightMeasurer:
 
     def close(self, ok: bool = True) -> None:
         self.recorder.close(ok)
+        if self._worker is not None:
+            self._worker.shutdown(wait=True)
+            self._worker = None
 
     def result(self, video: str) -> dict:
         opts, fps = self.opts, self.fps
@@ -177,12 +189,25 @@ class HeightMeasurer:
         with self.timer("detector"):
             return start_detecting(self.detector, frame)
 
-    def _measure(self, index: int, frame: np.ndarray, detection) -> list:
+    def _motion(self, frame: np.ndarray) -> tuple:
+        """The frame scaled to the background's light, its foreground mask, the background."""
+        with self.timer("motion"):
+            normal = self.motion.normalise(frame)
+            return normal, self.motion.apply(normal), self.motion.background()
+
+    def _learns(self, index: int) -> bool:
+        return index % self.opts.learn_every == 0
+
+    def _in_worker(self, fn, *args):
+        if self._worker is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stature-motion")
+        return self._worker.submit(fn, *args)
+
+    def _measure(self, index: int, frame: np.ndarray, detection, motion_out: tuple) -> list:
         timer, motion, opts = self.timer, self.motion, self.opts
-        with timer("motion"):
-            normal = motion.normalise(frame)
-            mask = motion.apply(normal)
-            background = motion.background()
+        normal, mask, background = motion_out
         with timer("detector"):
             found = detection() if detection is not None else None
             candidates = _candidates(found, mask, index, self.tracker, self.meter)
@@ -191,7 +216,7 @@ class HeightMeasurer:
         with timer("tracker"):
             rows = _track_and_record(normal, index, candidates, self.meter, self.tracker, self.recorder, self.fps)
         with timer("learn"):
-            if index % opts.learn_every == 0:
+            if self._learns(index):
                 protect = enlarge_boxes(np.array([c.box for c in candidates]).reshape(-1, 4), 0.2)
                 motion.learn(normal, protect=protect, rate_scale=opts.learn_every)
         self.n_frames += 1
