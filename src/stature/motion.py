@@ -234,28 +234,38 @@ def shadow_like(frame: np.ndarray, background: np.ndarray, darkest: float = 0.45
 
 
 def bootstrap_background(frames: Iterable[np.ndarray], people_boxes: Iterable[np.ndarray] | None = None,
-                         pad: float = 0.15) -> np.ndarray:
+                         pad: float = 0.15, band_rows: int = 48) -> np.ndarray:
     """The empty scene as the per-pixel temporal median of sample frames.
 
     ``people_boxes`` (one (N, 4) array per frame, e.g. from the person detector) are left out of
     the median, enlarged by ``pad`` of their size, so that a person who lingers in a place for
     most of the samples does not stay in the background. Where a person stood in every sample, they
-    are painted out (:func:`remove_still_people`)."""
-    stack = np.stack([np.asarray(f) for f in frames]).astype(np.float32)
-    if len(stack) == 0:
+    are painted out (:func:`remove_still_people`). Works on bands of ``band_rows`` rows at a time
+    (per-pixel medians: the same result with a fraction of the memory)."""
+    frames = [np.asarray(f) for f in frames]
+    if len(frames) == 0:
         raise ValueError("bootstrap_background needs at least one frame")
-    plain = np.median(stack, axis=0)
-    if people_boxes is None:
-        return np.clip(plain + 0.5, 0, 255).astype(np.uint8)
-    masked = stack.copy()
-    for i, boxes in enumerate(people_boxes):
-        for x0, y0, x1, y1 in _clip_boxes(enlarge_boxes(np.asarray(boxes, float).reshape(-1, 4), pad), stack.shape[1:]):
-            masked[i, y0:y1, x0:x1] = np.nan
-    med = _nan_median0(masked)
-    never_seen = np.isnan(med).any(axis=2)
-    out = np.clip(np.where(np.isnan(med), plain, med) + 0.5, 0, 255).astype(np.uint8)
+    people_boxes = None if people_boxes is None else list(people_boxes)
+    regions = None if people_boxes is None else [
+        _clip_boxes(enlarge_boxes(np.asarray(boxes, float).reshape(-1, 4), pad), frames[0].shape) for boxes in people_boxes]
+    out = np.empty(frames[0].shape, np.uint8)
+    never_seen = np.zeros(frames[0].shape[:2], bool)
+    for r0 in range(0, out.shape[0], band_rows):
+        r1 = min(out.shape[0], r0 + band_rows)
+        stack = np.stack([f[r0:r1] for f in frames]).astype(np.float32)
+        plain = np.median(stack, axis=0)
+        if regions is None:
+            out[r0:r1] = np.clip(plain + 0.5, 0, 255).astype(np.uint8)
+            continue
+        for i, boxes in enumerate(regions):  # people's boxes left out: NaN
+            for x0, y0, x1, y1 in boxes:
+                if min(y1, r1) > max(y0, r0):
+                    stack[i, max(y0, r0) - r0:min(y1, r1) - r0, x0:x1] = np.nan
+        med = _nan_median0(stack)
+        never_seen[r0:r1] = np.isnan(med).any(axis=2)
+        out[r0:r1] = np.clip(np.where(np.isnan(med), plain, med) + 0.5, 0, 255).astype(np.uint8)
     if never_seen.any():
-        boxes = np.asarray(list(people_boxes)[-1], float).reshape(-1, 4)
+        boxes = np.asarray(people_boxes[-1], float).reshape(-1, 4)
         out = remove_still_people(out, boxes, never_seen)
     return out
 
