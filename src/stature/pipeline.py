@@ -25,7 +25,7 @@ from .candidates import Candidate, motion_blobs, start_detecting
 from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import bootstrap_background, enlarge_boxes, make_motion, noise_variance
-from .result import FrameRow, Recorder, build_result, join_fragments, summarise_people
+from .result import FrameRow, Recorder, build_result, fragment_heights, join_fragments, summarise_people
 from .silhouette import locate_person
 from .tracker import Tracker, overlap_ratio, torso_colours
 from .video import VideoSource
@@ -49,7 +49,8 @@ class MeasureOptions:
     min_hits: int = 3
     max_gap_s: float = 1.0
     min_seen_s: float = 1.0  # a track seen for less time is no person (flicker, a part of someone)
-    join_gap_s: float = 2.5  # a track starting this soon where an ended one was heading continues it
+    join_gap_s: float = 5.0  # a track starting this soon where an ended one was (heading) may continue it
+    join_walk_mps: float = 1.0  # ... this far per second of the gap off (a group, an occluder), if as tall
 
 
 def measure_video(video_path: str, calibration: Calibration, options: MeasureOptions | None = None,
@@ -110,15 +111,25 @@ class HeightMeasurer:
         self._ahead: tuple | None = None  # (index, frame, detection, motion) in flight, of push()
         self._worker = None  # the thread pool that push() runs background subtraction on
 
-    def start(self, samples: list[np.ndarray]) -> None:
-        """Seed the background model from sample frames of the first seconds (people's boxes left
-        out); without samples the first frame becomes the background (the paper's way)."""
-        if not self.motion.has_mask or not len(samples):
+    def start(self, samples) -> None:
+        """Seed the background model from sample frames of the first seconds (an iterable; people's
+        boxes left out); without samples the first frame becomes the background (the paper's way).
+        People are detected in each sample while the next one is read."""
+        if not self.motion.has_mask:
             return
         with self.timer("bootstrap"):
-            boxes = [self.detector(frame).xyxy for frame in samples]
-            background = bootstrap_background(samples, boxes)
-            self.motion.seed(background, noise_variance(samples, background, boxes))
+            submit = getattr(self.detector, "submit", None)
+            frames, found, boxes = [], [], []
+            for frame in samples:
+                frames.append(frame)
+                found.append(submit(frame) if submit else self.detector(frame))
+                if len(found) > 1:  # at most two in flight
+                    boxes.append(_boxes_of(found.pop(0)))
+            boxes += [_boxes_of(f) for f in found]
+            if not frames:
+                return
+            background = bootstrap_background(frames, boxes)
+            self.motion.seed(background, noise_variance(frames, background, boxes))
 
     def update(self, index: int, frame: np.ndarray) -> list:
         return self._measure(index, frame, self._detect(index, frame), self._motion(frame))
@@ -157,8 +168,10 @@ class HeightMeasurer:
     def result(self, video: str) -> dict:
         opts, fps = self.opts, self.fps
         self.tracker.finish()
-        records, tracks = join_fragments(self.recorder.people,
-                                         self.tracker.fragments(max_gap=round(opts.join_gap_s * fps)))
+        max_step = opts.join_walk_mps / fps if self.meter.camera is not None else None  # ground metres
+        joined = self.tracker.fragments(max_gap=round(opts.join_gap_s * fps), max_step=max_step,
+                                        heights=fragment_heights(self.recorder.people))
+        records, tracks = join_fragments(self.recorder.people, joined)
         people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score)
         return build_result(video, self.n_frames, fps, self.size, self.meter.method,
                             self.meter.rule if self.meter.method == "rule" else None, opts.motion, people, records,
@@ -224,15 +237,21 @@ class HeightMeasurer:
 
 
 # ---------------------------------------------------------------------- stages
-def bootstrap_samples(source: VideoSource, opts: MeasureOptions) -> list[np.ndarray]:
-    """Frames sampled evenly over the first seconds of a video, for the background."""
+def bootstrap_samples(source: VideoSource, opts: MeasureOptions):
+    """Frames sampled evenly over the first seconds of a video, for the background (yielded as
+    they are decoded)."""
     span, every = bootstrap_plan(source.info.fps, source.info.frame_count, opts)
-    frames = []
+    taken = 0
     for index, frame in source.frames(quiet=True, stride=every):
-        if index >= span or len(frames) >= opts.bootstrap_samples:
+        if index >= span or taken >= opts.bootstrap_samples:
             break
-        frames.append(frame)
-    return frames
+        taken += 1
+        yield frame
+
+
+def _boxes_of(detections) -> np.ndarray:
+    """xyxy boxes of Detections, or of a detection in flight (detector.PendingDetections)."""
+    return (detections.result() if hasattr(detections, "result") else detections).xyxy
 
 
 def bootstrap_plan(fps: float, frame_count: int, opts: MeasureOptions) -> tuple[int, int]:
