@@ -3,21 +3,28 @@
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 
 from .calibration import load_calibration
 from .errors import UserError
 from .files import write_json_atomic
-from .pipeline import MeasureOptions, measure_video
+from .pipeline import MeasureOptions, measure_video, paper_like
 from .result import format_table
 
 
 def cmd_measure(args) -> int:
     calibration = load_calibration(args.calibration)
     every = getattr(args, "detector_every", None)
+    paper = getattr(args, "paper", False)
     if every is not None and every < 1:
         raise UserError(f"--detector-every must be at least 1, got {every}")
-    options = MeasureOptions(motion=args.motion, method=args.method, rule=args.rule,
-                             detector_every=1 if getattr(args, "paper", False) else (every or 1))
+    if paper and every not in (None, 1):
+        raise UserError("--paper runs the detector on every frame: leave out --detector-every")
+    options = MeasureOptions(motion=args.motion, method=args.method, rule=args.rule)
+    if paper:
+        options = paper_like(options)
+    elif every is not None:
+        options = replace(options, detector_every=every)
     result = measure_video(args.video, calibration, options, csv_path=args.csv,
                            annotated_path=args.annotated, quiet=args.quiet)
     write_json_atomic(args.output, result)

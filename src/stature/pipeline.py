@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 from collections import defaultdict
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -51,6 +51,12 @@ class MeasureOptions:
     min_seen_s: float = 1.0  # a track seen for less time is no person (flicker, a part of someone)
     join_gap_s: float = 5.0  # a track starting this soon where an ended one was (heading) may continue it
     join_walk_mps: float = 1.0  # ... this far per second of the gap off (a group, an occluder), if as tall
+
+
+def paper_like(options: MeasureOptions) -> MeasureOptions:
+    """``options`` with people found the paper's way, for comparison: the detector on every whole
+    frame at full precision (the rest of the pipeline unchanged)."""
+    return replace(options, detector_every=1, detector_precision="f32")
 
 
 def measure_video(video_path: str, calibration: Calibration, options: MeasureOptions | None = None,
