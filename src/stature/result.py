@@ -175,6 +175,11 @@ def step_frames(speed_mps: float, height_m: float, fps: float) -> float | None:
     return STEP_PER_HEIGHT * height_m / speed_mps * fps
 
 
+def fragment_heights(people: dict[int, PersonRecord], min_used: int = 5) -> dict[int, float]:
+    """Each track's median height, where it has ``min_used`` used frames (for joining fragments)."""
+    return {pid: float(np.median(rec.heights)) for pid, rec in people.items() if len(rec.heights) >= min_used}
+
+
 def join_fragments(people: dict[int, PersonRecord], joined: dict[int, int]) -> tuple[dict, dict]:
     """Records with later fragments folded into the first (``joined``: later id -> first id, see
     :meth:`Tracker.fragments`); also returns each person's track ids."""

@@ -150,32 +150,48 @@ class Tracker:
         self.tracks = []
         return sorted((t for t in self.ended if t.confirmed), key=lambda t: t.id)
 
-    def fragments(self, max_gap: int) -> dict[int, int]:
+    def fragments(self, max_gap: int, max_step: float | None = None, heights: dict | None = None,
+                  max_height_difference: float = 0.08) -> dict[int, int]:
         """After :meth:`finish`: ``{id: earlier id}`` for confirmed tracks that continue an earlier
         one (a person lost for longer than ``max_gap`` frames of the tracker, e.g. a long
-        occlusion, or picked up afresh while their old track still coasted: up to
-        MAX_JOIN_OVERLAP frames of overlap): the earlier track, predicted to the later one's first
-        frame, is within its widened gate, and looks alike. Each track continues at most one, the nearest; chains resolve to the first."""
+        occlusion or a group, or picked up afresh while their old track still coasted: up to
+        MAX_JOIN_OVERLAP frames of overlap): the later one starts within reach of where the earlier
+        one was (or was heading), looks alike and, where ``heights`` (``{id: metres}``) knows both,
+        is as tall. Reach: the earlier track's gate, widened per frame of the gap, or, with
+        ``max_step`` (position units a person covers per frame at most), what a walker covers in the
+        gap. Ends and starts are paired by one global assignment (Hungarian, least total distance
+        in reach units plus appearance distance); chains resolve to the first."""
         done = sorted((t for t in self.ended if t.confirmed), key=lambda t: t.first_frame)
-        joined: dict[int, int] = {}
-        taken: set[int] = set()
-        for b in done:
-            best, best_d = None, 1.0
-            for a in done:
+        heights = heights or {}
+        cost = np.full((len(done), len(done)), _INFEASIBLE)
+        for i, a in enumerate(done):
+            for j, b in enumerate(done):
                 gap = b.first_frame - a.last_frame
-                if a is b or a.id in taken or gap < -MAX_JOIN_OVERLAP or gap > max_gap or b.first_frame <= a.first_frame:
+                if gap < -MAX_JOIN_OVERLAP or gap > max_gap or b.first_frame <= a.first_frame:
                     continue
-                if a.feature is not None and b.feature is not None and \
-                        np.linalg.norm(a.feature - b.feature) / self.feature_scale > self.max_feature_distance:
+                looks = 0.0
+                if a.feature is not None and b.feature is not None:
+                    looks = np.linalg.norm(a.feature - b.feature) / self.feature_scale / self.max_feature_distance
+                if looks > 1.0:
                     continue  # looks like someone else
+                ha, hb = heights.get(a.id), heights.get(b.id)
+                if ha is not None and hb is not None and abs(ha - hb) > max_height_difference:
+                    continue  # someone of another height
                 # from where it was heading, or from where it was (a velocity spoilt by an occlusion)
                 miss = min(np.linalg.norm(a.pos + a.vel * gap - b.start_pos), np.linalg.norm(a.pos - b.start_pos))
-                d = float(miss) / (max(a.gate, b.gate, JOIN_GATE) * (1 + self.gate_growth * abs(gap)))
-                if d < best_d:
-                    best, best_d = a, d
-            if best is not None:
-                taken.add(best.id)
-                joined[b.id] = joined.get(best.id, best.id)
+                reach = max(a.gate, b.gate, JOIN_GATE) * (1 + self.gate_growth * abs(gap))
+                if max_step is not None:
+                    reach = max(reach, JOIN_GATE + max_step * max(gap, 0))
+                d = float(miss) / reach
+                if d < 1.0:
+                    cost[i, j] = d + looks
+        rows, cols = linear_sum_assignment(cost)
+        later_of = {int(c): int(r) for r, c in zip(rows, cols) if cost[r, c] < _INFEASIBLE}
+        joined: dict[int, int] = {}
+        for j, b in enumerate(done):  # by first frame: an earlier track's own join is known
+            if j in later_of:
+                a = done[later_of[j]]
+                joined[b.id] = joined.get(a.id, a.id)
         return joined
 
     # ------------------------------------------------------------------ internals
