@@ -151,7 +151,7 @@ class Tracker:
         return sorted((t for t in self.ended if t.confirmed), key=lambda t: t.id)
 
     def fragments(self, max_gap: int, max_step: float | None = None, heights: dict | None = None,
-                  max_height_difference: float = 0.08) -> dict[int, int]:
+                  max_height_difference: float = 0.06) -> dict[int, int]:
         """After :meth:`finish`: ``{id: earlier id}`` for confirmed tracks that continue an earlier
         one (a person lost for longer than ``max_gap`` frames of the tracker, e.g. a long
         occlusion or a group, or picked up afresh while their old track still coasted: up to
@@ -188,10 +188,18 @@ class Tracker:
         rows, cols = linear_sum_assignment(cost)
         later_of = {int(c): int(r) for r, c in zip(rows, cols) if cost[r, c] < _INFEASIBLE}
         joined: dict[int, int] = {}
+        chain_height = dict(heights)  # first id -> the first known height along its chain
         for j, b in enumerate(done):  # by first frame: an earlier track's own join is known
-            if j in later_of:
-                a = done[later_of[j]]
-                joined[b.id] = joined.get(a.id, a.id)
+            if j not in later_of:
+                continue
+            a = done[later_of[j]]
+            first = joined.get(a.id, a.id)
+            hc, hb = chain_height.get(first), heights.get(b.id)
+            if hc is not None and hb is not None and abs(hc - hb) > max_height_difference:
+                continue  # unmeasured fragments between would bridge people of other heights
+            joined[b.id] = first
+            if hc is None and hb is not None:
+                chain_height[first] = hb
         return joined
 
     # ------------------------------------------------------------------ internals
