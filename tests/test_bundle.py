@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from stature.bundle import (board_corners_world, camera_with_parameters, height_sigma, marker_corners_local,
+from stature.bundle import (board_corners_world, height_sigma, marker_corners_local,
                             project_points, solve_camera)
 from stature.camera import Camera
 
@@ -154,10 +154,10 @@ def test_height_sigma_without_covariance_is_zero_and_ignores_unknown_names():
 
 def test_camera_with_parameters_round_trip():
     cam = Camera.from_pose(SIZE, 900, 2.5, 12, 3, yaw_deg=20, position_xy=(1, 2), dist=(-0.1, 0.01, 0, 0, 0))
-    same = camera_with_parameters(cam, {})
+    same = cam.with_parameters({})
     np.testing.assert_allclose(same.R, cam.R, atol=1e-12)
     np.testing.assert_allclose(same.tvec, cam.tvec, atol=1e-12)
-    moved = camera_with_parameters(cam, {"camera_height_m": 3.0, "pitch_deg": 5.0, "focal_px": 950, "k2": 0.2})
+    moved = cam.with_parameters({"camera_height_m": 3.0, "pitch_deg": 5.0, "focal_px": 950, "k2": 0.2})
     assert moved.height_m == pytest.approx(3.0) and moved.angles_deg()["pitch_deg"] == pytest.approx(5.0)
     assert moved.angles_deg()["yaw_deg"] == pytest.approx(20.0) and moved.focal_px == pytest.approx(950)
     assert np.allclose(moved.center[:2], [1, 2]) and moved.dist[1] == 0.2 and moved.dist[0] == -0.1

@@ -12,7 +12,7 @@ Uncertainty. The covariance of the solved parameters is ``sigma^2 (J^T J)^-1`` w
 residual RMS (per coordinate, with the degrees of freedom removed); the block of the global
 parameters is stored in the report in the format shared with :mod:`stature.walkers` (names
 ``focal_px, cx_px, cy_px, k1, k2, pitch_deg, roll_deg, camera_height_m``; ``stature.points``
-propagates it into height intervals with :func:`stature.walkers.camera_with`).
+propagates it into height intervals with :meth:`stature.camera.Camera.with_parameters`).
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
-from .camera import Camera, angles_from_rotation, rotation_from_angles
+from .camera import PARAMETER_NAMES, Camera, angles_from_rotation, rotation_from_angles
 
-GLOBAL_NAMES = ("focal_px", "cx_px", "cy_px", "k1", "k2", "pitch_deg", "roll_deg", "camera_height_m")
+GLOBAL_NAMES = PARAMETER_NAMES
 
 
 # ---------------------------------------------------------------------------------- geometry
@@ -413,27 +413,6 @@ def sweep_warnings(corners: np.ndarray, image_size, report: dict) -> list[str]:
 
 
 # ---------------------------------------------------------------------------------- propagation
-def camera_with_parameters(camera: Camera, values: dict) -> Camera:
-    """``camera`` with some of the GLOBAL_NAMES parameters replaced (yaw and ground position kept;
-    fx and fy scale together)."""
-    import cv2
-
-    K, dist = camera.K.copy(), camera.dist.copy()
-    if "focal_px" in values:
-        scale = values["focal_px"] / camera.focal_px
-        K[0, 0] *= scale
-        K[1, 1] *= scale
-    K[0, 2] = values.get("cx_px", K[0, 2])
-    K[1, 2] = values.get("cy_px", K[1, 2])
-    dist[0] = values.get("k1", dist[0])
-    dist[1] = values.get("k2", dist[1])
-    pitch, roll, yaw = angles_from_rotation(camera.R)
-    R = rotation_from_angles(values.get("pitch_deg", pitch), values.get("roll_deg", roll), yaw)
-    C = camera.center
-    C[2] = values.get("camera_height_m", C[2])
-    return Camera(camera.image_size, K, dist, cv2.Rodrigues(R)[0].ravel(), -R @ C, extras=camera.extras)
-
-
 def height_sigma(camera: Camera, camera_report: dict, head_px, sole_px) -> np.ndarray:
     """1-sigma of ``camera.heights(head_px, sole_px)`` from the calibration's parameter covariance
     (``camera_report["parameters"]`` / ``["covariance"]``; first-order propagation, names outside
@@ -452,14 +431,12 @@ def height_sigma_model(camera: Camera, camera_report: dict):
         if cov.shape == (len(names), len(names)) and np.all(np.isfinite(cov)):
             keep = [i for i, n in enumerate(names) if n in GLOBAL_NAMES]
     if keep:
-        base = camera_with_parameters(camera, {})
-        current = {"focal_px": base.focal_px, "cx_px": base.K[0, 2], "cy_px": base.K[1, 2], "k1": base.dist[0],
-                   "k2": base.dist[1], "camera_height_m": base.height_m, **base.angles_deg()}
+        current = camera.parameters()
         for i in keep:
             name = names[i]
             step = max(0.1 * np.sqrt(max(cov[i, i], 0.0)), 1e-7 * max(1.0, abs(current[name])))
-            pairs.append((step, camera_with_parameters(camera, {name: current[name] + step}),
-                          camera_with_parameters(camera, {name: current[name] - step})))
+            pairs.append((step, camera.with_parameters({name: current[name] + step}),
+                          camera.with_parameters({name: current[name] - step})))
         sub = cov[np.ix_(keep, keep)]
 
     def sigma(head_px, sole_px) -> np.ndarray:

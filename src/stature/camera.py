@@ -17,6 +17,9 @@ import cv2
 import numpy as np
 
 
+PARAMETER_NAMES = ("focal_px", "cx_px", "cy_px", "k1", "k2", "pitch_deg", "roll_deg", "camera_height_m")
+
+
 @dataclass(frozen=True)
 class Camera:
     """A calibrated camera: intrinsics, lens distortion and pose (world -> camera)."""
@@ -85,6 +88,36 @@ class Camera:
         """Pitch (down positive), roll and yaw as used by :meth:`from_pose`."""
         pitch, roll, yaw = angles_from_rotation(self.R)
         return {"pitch_deg": pitch, "roll_deg": roll, "yaw_deg": yaw}
+
+    # ----------------------------------------------------------------- named parameters
+    def parameters(self) -> dict[str, float]:
+        """The camera's named parameters (:data:`PARAMETER_NAMES`), as calibrations solve them."""
+        pitch, roll, _ = angles_from_rotation(self.R)
+        return {"focal_px": self.focal_px, "cx_px": float(self.K[0, 2]), "cy_px": float(self.K[1, 2]),
+                "k1": float(self.dist[0]), "k2": float(self.dist[1]), "pitch_deg": pitch, "roll_deg": roll,
+                "camera_height_m": self.height_m}
+
+    def with_parameters(self, values: dict) -> "Camera":
+        """This camera with some named parameters replaced; yaw, ground position, the fx/fy ratio
+        and skew kept (fx, fy and skew scale together with ``focal_px``)."""
+        unknown = set(values) - set(PARAMETER_NAMES)
+        if unknown:
+            raise ValueError(f"unknown camera parameter(s): {', '.join(sorted(unknown))}")
+        K, dist = self.K.copy(), self.dist.copy()
+        if "focal_px" in values:
+            scale = values["focal_px"] / self.focal_px
+            K[0, 0] *= scale
+            K[1, 1] *= scale
+            K[0, 1] *= scale
+        K[0, 2] = values.get("cx_px", K[0, 2])
+        K[1, 2] = values.get("cy_px", K[1, 2])
+        dist[0] = values.get("k1", dist[0])
+        dist[1] = values.get("k2", dist[1])
+        pitch, roll, yaw = angles_from_rotation(self.R)
+        R = rotation_from_angles(values.get("pitch_deg", pitch), values.get("roll_deg", roll), yaw)
+        C = self.center
+        C[2] = values.get("camera_height_m", C[2])
+        return Camera(self.image_size, K, dist, cv2.Rodrigues(R)[0].ravel(), -R @ C, extras=self.extras)
 
     # ----------------------------------------------------------------- projection
     def project(self, points_world: np.ndarray) -> np.ndarray:

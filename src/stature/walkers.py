@@ -116,15 +116,12 @@ class _Builder:
 
 def camera_parameters(camera: Camera) -> dict[str, float]:
     """The named parameters (:data:`PARAMETERS`) of a camera."""
-    return dict(_Builder(camera).values)
+    return camera.parameters()
 
 
 def camera_with(camera: Camera, values) -> Camera:
     """``camera`` with the named parameters set to ``values`` (yaw and ground position kept)."""
-    unknown = set(values) - set(PARAMETERS)
-    if unknown:
-        raise ValueError(f"unknown camera parameter(s): {', '.join(sorted(unknown))}")
-    return _Builder(camera).build(values)
+    return camera.with_parameters(dict(values))
 
 
 def _bounds(name: str, size) -> tuple[float, float]:
