@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
-from .camera import PARAMETER_NAMES, Camera, angles_from_rotation, rotation_from_angles
+from .camera import PARAMETER_NAMES, Camera, rotation_from_angles
 
 GLOBAL_NAMES = PARAMETER_NAMES
 
