@@ -208,14 +208,17 @@ def _cut_ground_shadow(person: np.ndarray, img: np.ndarray, bg: np.ndarray) -> n
     rows = np.flatnonzero(person.any(axis=1))
     top, bottom = rows[0], rows[-1]
     start = int(bottom - FEET_FRACTION * (bottom - top + 1))
-    zone = person[start:]
-    dark = shadow_like(img[start:], bg[start:], darkest=GROUND_SHADOW_DARKEST)
+    # only the zone's bounding box (and a margin for the opening below) can change: work there
+    cols = np.flatnonzero(person[start:bottom + 1].any(axis=0))
+    r1, c0, c1 = min(len(person), bottom + 3), max(0, cols[0] - 2), min(person.shape[1], cols[-1] + 3)
+    zone = person[start:r1, c0:c1]
+    dark = shadow_like(img[start:r1, c0:c1], bg[start:r1, c0:c1], darkest=GROUND_SHADOW_DARKEST)
     # ... and what the cut leaves in single pixels or one-pixel rows is noise within the shadow
     kept = cv2.morphologyEx((zone & ~dark).astype(np.uint8), cv2.MORPH_OPEN, np.ones((2, 2), np.uint8)).astype(bool)
     if kept.sum() < 0.3 * zone.sum():
         return person
     out = person.copy()
-    out[start:] = kept
+    out[start:r1, c0:c1] = kept
     return out
 
 
