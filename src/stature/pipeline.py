@@ -179,9 +179,13 @@ class HeightMeasurer:
                                         heights=fragment_heights(self.recorder.people))
         records, tracks = join_fragments(self.recorder.people, joined)
         people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score)
+        # a track never measurable (always occluded, cut by the edge...) is no height to report:
+        # listed apart, so `people` holds only people with a height
+        measured = [p for p in people if p["height_m"] is not None]
+        unmeasured = [p for p in people if p["height_m"] is None]
         return build_result(video, self.n_frames, fps, self.size, self.meter.method,
-                            self.meter.rule if self.meter.method == "rule" else None, opts.motion, people, records,
-                            self.timer.per_frame_ms(self.n_frames))
+                            self.meter.rule if self.meter.method == "rule" else None, opts.motion, measured, records,
+                            self.timer.per_frame_ms(self.n_frames), unmeasured=unmeasured)
 
     def person_now(self, person_id: int) -> dict | None:
         """A confirmed person's summary so far (as in RESULT.json's people, this track alone);

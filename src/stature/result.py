@@ -9,6 +9,7 @@ RESULT.json (keys other tools rely on; more may be added)::
                  "mode", "step_frames", "gait_dip_m", "components_m"}],
      "per_frame": [{"frame", "id", "box": [x0, y0, x1, y1], "height_m" (null when not used),
                     "used", "reason"}],
+     "unmeasured": [tracks of people seen but never measurable: as people, height_m null],
      "frames_not_used": {reason: count}, "timing_ms": {stage: mean ms per frame}}
 
 Reasons a person's frame is not used: ``cut by edge``, ``out of calibrated range``,
@@ -220,7 +221,8 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
 
 
 def build_result(video: str, frames: int, fps: float, image_size, method: str, rule: str | None, motion: str,
-                 people: list[dict], records: dict[int, PersonRecord], timing_ms: dict) -> dict:
+                 people: list[dict], records: dict[int, PersonRecord], timing_ms: dict,
+                 unmeasured: list[dict] | None = None) -> dict:
     per_frame = []
     totals: dict[str, int] = {}
     for person in people:
@@ -233,7 +235,7 @@ def build_result(video: str, frames: int, fps: float, image_size, method: str, r
     per_frame.sort(key=lambda r: (r["frame"], r["id"]))
     return {"video": video, "frames": frames, "fps": fps, "image_size": list(image_size), "method": method,
             "rule": rule, "motion": motion, "people": people, "per_frame": per_frame,
-            "frames_not_used": totals, "timing_ms": timing_ms}
+            "unmeasured": unmeasured or [], "frames_not_used": totals, "timing_ms": timing_ms}
 
 
 def format_table(result: dict) -> str:
@@ -247,7 +249,10 @@ def format_table(result: dict) -> str:
         lines.append(f"{p['id']:>3}  {h:>8}  {iv:>17}  {p['frames']:>5}  {p['frames_seen']:>5}  "
                      f"{p['first_frame']}-{p['last_frame']:<6} {why}")
     if not result["people"]:
-        lines.append("  (no people found)")
+        lines.append("  (no people measured)")
+    if result.get("unmeasured"):
+        lines.append(f"  and {len(result['unmeasured'])} more seen but never measurable "
+                     "(occluded, cut by the edge or out of range in every frame): RESULT.json 'unmeasured'")
     return "\n".join(lines)
 
 
