@@ -91,9 +91,10 @@ class HeightMeasurer:
     CSV; ``result(name)`` is RESULT.json's content. ``push(index, frame)`` is ``update`` one frame
     ahead: it starts detecting people in this frame (on the detector's own thread) and its
     background subtraction (on a worker thread, unless the frame before teaches the background
-    model, which must come first), measures the frame before, and returns ``[(index, frame,
-    rows)]`` of the frames done; ``flush()`` finishes the last one. Both give the same rows: the
-    background model sees the same calls in the same order."""
+    model, which must come first), measures the frame before (its background learning goes to
+    the worker too), and returns ``[(index, frame, rows)]`` of the frames done; ``flush()``
+    finishes the last one. Both give the same rows: the background model sees the same calls in
+    the same order. Use one of the two ways for a whole run."""
 
     def __init__(self, calibration: Calibration, size, fps: float, options: MeasureOptions | None = None,
                  csv_path: str | None = None, detector=None):
@@ -116,6 +117,7 @@ class HeightMeasurer:
         self._given = 0  # frames given to update / push
         self._ahead: tuple | None = None  # (index, frame, detection, motion) in flight, of push()
         self._worker = None  # the thread pool that push() runs background subtraction on
+        self._learning = None  # the background model learning from a frame, in the worker
 
     def start(self, samples) -> None:
         """Seed the background model from sample frames of the first seconds (an iterable; people's
@@ -157,7 +159,10 @@ class HeightMeasurer:
             return []
         index, frame, detection, motion = self._ahead
         self._ahead = None
-        return [(index, frame, self._measure(index, frame, detection, motion.result()))]
+        if self._learning is not None:  # done by now (this frame's subtraction came after it)
+            self._learning.result()
+            self._learning = None
+        return [(index, frame, self._measure(index, frame, detection, motion.result(), in_worker=True))]
 
     def push_all(self, frames):
         """``push`` every ``(index, frame)`` of an iterable, then ``flush``: yields what is done."""
@@ -228,8 +233,8 @@ class HeightMeasurer:
             self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stature-motion")
         return self._worker.submit(fn, *args)
 
-    def _measure(self, index: int, frame: np.ndarray, detection, motion_out: tuple) -> list:
-        timer, motion, opts = self.timer, self.motion, self.opts
+    def _measure(self, index: int, frame: np.ndarray, detection, motion_out: tuple, in_worker: bool = False) -> list:
+        timer, opts = self.timer, self.opts
         normal, mask, background = motion_out
         with timer("detector"):
             found = detection() if detection is not None else None
@@ -238,12 +243,18 @@ class HeightMeasurer:
             candidates = _measure_silhouettes(normal, mask, background, candidates, self.meter, opts)
         with timer("tracker"):
             rows = _track_and_record(normal, index, candidates, self.meter, self.tracker, self.recorder, self.fps)
-        with timer("learn"):
-            if self._learns(index):
-                protect = enlarge_boxes(np.array([c.box for c in candidates]).reshape(-1, 4), 0.2)
-                motion.learn(normal, protect=protect, rate_scale=opts.learn_every)
+        if self._learns(index):
+            protect = enlarge_boxes(np.array([c.box for c in candidates]).reshape(-1, 4), 0.2)
+            if in_worker:  # before the next frame's subtraction, which is queued behind it
+                self._learning = self._in_worker(self._learn, normal, protect)
+            else:
+                self._learn(normal, protect)
         self.n_frames += 1
         return rows
+
+    def _learn(self, normal: np.ndarray, protect: np.ndarray) -> None:
+        with self.timer("learn"):
+            self.motion.learn(normal, protect=protect, rate_scale=self.opts.learn_every)
 
 
 # ---------------------------------------------------------------------- stages
