@@ -6,11 +6,13 @@ and resizes itself. Output boxes are only coarse: the head top and sole are foun
 foreground mask (silhouette.py).
 
 Speed: the graph is compiled for the exact input size it is given (a static shape: about a sixth
-faster than the graph's dynamic one, with identical boxes), once per size; the converted model
-and OpenVINO's compiled blob are cached under the weights cache (``openvino/``), so that a new
-process starts in a fraction of a second. ``submit(frame)`` starts an inference and returns at
-once (OpenVINO runs it on its own thread, leaving the caller free); ``.result()`` waits for it.
-One inference thread: with more, they spin and slow down when the other core is busy.
+faster than the graph's dynamic one, with identical boxes), once per size, and takes the BGR
+frame itself (the channel swap is part of the compiled model, done on its thread; the frame's
+memory is read in place); the converted model and OpenVINO's compiled blob are cached under the
+weights cache (``openvino/``), so that a new process starts in a fraction of a second.
+``submit(frame)`` starts an inference and returns at once (OpenVINO runs it on its own thread,
+leaving the caller free); ``.result()`` waits for it. One inference thread: with more, they spin
+and slow down when the other core is busy.
 """
 
 from __future__ import annotations
@@ -34,9 +36,10 @@ class PersonDetector(Protocol):
 class PendingDetections:
     """An inference in flight; ``result()`` waits for it and returns its Detections."""
 
-    def __init__(self, request, outputs, size, min_score: float, free: list):
+    def __init__(self, request, outputs, size, min_score: float, free: list, image: np.ndarray):
         self._request, self._outputs, self._size, self._min_score = request, outputs, size, min_score
         self._free = free  # where the request goes back once read
+        self._image = image  # read in place by the inference: kept alive (and unchanged) until done
         self._result: Detections | None = None
 
     def result(self) -> Detections:
@@ -50,6 +53,7 @@ class PendingDetections:
                                                np.array(r.get_tensor(classes).data[0, :n]), self._size,
                                                self._min_score)
             self._free.append(r)
+            self._image = None
         return self._result
 
 
@@ -90,13 +94,13 @@ class SSDLitePersonDetector:
     def submit(self, frame_bgr: np.ndarray) -> PendingDetections:
         """Start detecting people in ``frame_bgr``; returns at once."""
         h, w = frame_bgr.shape[:2]
-        rgb = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2RGB)
+        image = np.ascontiguousarray(frame_bgr)
         if self.input_size:
-            rgb = cv2.resize(rgb, (self.input_size, self.input_size), interpolation=cv2.INTER_AREA)
-        compiled, outputs, free = self._for_shape(rgb.shape[:2])
+            image = cv2.resize(image, (self.input_size, self.input_size), interpolation=cv2.INTER_AREA)
+        compiled, outputs, free = self._for_shape(image.shape[:2])
         request = free.pop() if free else compiled.create_infer_request()
-        request.start_async({0: rgb[None]})
-        return PendingDetections(request, outputs, (w, h), self.min_score, free)
+        request.start_async({0: image[None]}, share_inputs=True)
+        return PendingDetections(request, outputs, (w, h), self.min_score, free, image)
 
     def warm_up(self, size: tuple[int, int]) -> None:
         """Compile for frames of ``size`` (w, h) now rather than on the first frame."""
@@ -118,16 +122,21 @@ class SSDLitePersonDetector:
         return self._compiled[hw]
 
     def _model_for(self, hw: tuple[int, int]):
-        """The graph with a static input of ``hw``: a path to its converted model in the cache
+        """The graph with a static BGR input of ``hw``: a path to its converted model in the cache
         (written the first time), or the model itself when the cache cannot be written."""
         import openvino as ov
+        from openvino.preprocess import PrePostProcessor
 
         if self._folder:
-            path = os.path.join(self._folder, f"ssdlite_person_{hw[0]}x{hw[1]}.xml")
+            path = os.path.join(self._folder, f"ssdlite_person_bgr_{hw[0]}x{hw[1]}.xml")
             if os.path.exists(path) and os.path.exists(path[:-4] + ".bin"):
                 return path
         model = self._core.read_model(self._graph)
         model.reshape({model.inputs[0]: [1, hw[0], hw[1], 3]})
+        steps = PrePostProcessor(model)
+        steps.input().tensor().set_layout(ov.Layout("NHWC"))
+        steps.input().preprocess().reverse_channels()  # the graph wants RGB; frames are BGR
+        model = steps.build()
         if not self._folder:
             return model
         try:
