@@ -50,7 +50,7 @@ def start_detecting(detector, frame: np.ndarray) -> Callable[[], list[Candidate]
         n = int(np.ceil(max(w, h) / side - 0.25)) + 1
         starts = np.linspace(0, max(w, h) - side, n).round().astype(int)
         tiles = [(np.array([s, 0, s, 0]) if w > h else np.array([0, s, 0, s]),
-                  np.ascontiguousarray(frame[:, s:s + side] if w > h else frame[s:s + side])) for s in starts]
+                  frame[:, s:s + side] if w > h else frame[s:s + side]) for s in starts]  # views: no copies
     running = [(shift, submit(tile) if submit else detector(tile)) for shift, tile in tiles]
 
     def candidates() -> list[Candidate]:

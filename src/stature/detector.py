@@ -6,9 +6,8 @@ and resizes itself. Output boxes are only coarse: the head top and sole are foun
 foreground mask (silhouette.py).
 
 Speed: the graph is compiled for the exact input size it is given (a static shape: about a sixth
-faster than the graph's dynamic one, with identical boxes), once per size, and takes the BGR
-frame itself (the channel swap is part of the compiled model, done on its thread; the frame's
-memory is read in place); the converted model and OpenVINO's compiled blob are cached under the
+faster than the graph's dynamic one, with identical boxes), once per size, and reads its input
+in place (no copy); the converted model and OpenVINO's compiled blob are cached under the
 weights cache (``openvino/``), so that a new process starts in a fraction of a second.
 ``submit(frame)`` starts an inference and returns at once (OpenVINO runs it on its own thread,
 leaving the caller free); ``.result()`` waits for it. One inference thread: with more, they spin
@@ -94,7 +93,8 @@ class SSDLitePersonDetector:
     def submit(self, frame_bgr: np.ndarray) -> PendingDetections:
         """Start detecting people in ``frame_bgr``; returns at once."""
         h, w = frame_bgr.shape[:2]
-        image = np.ascontiguousarray(frame_bgr)
+        # (a channel swap inside the compiled model costs the inference thread more than this)
+        image = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2RGB)
         if self.input_size:
             image = cv2.resize(image, (self.input_size, self.input_size), interpolation=cv2.INTER_AREA)
         compiled, outputs, free = self._for_shape(image.shape[:2])
@@ -122,21 +122,16 @@ class SSDLitePersonDetector:
         return self._compiled[hw]
 
     def _model_for(self, hw: tuple[int, int]):
-        """The graph with a static BGR input of ``hw``: a path to its converted model in the cache
+        """The graph with a static input of ``hw``: a path to its converted model in the cache
         (written the first time), or the model itself when the cache cannot be written."""
         import openvino as ov
-        from openvino.preprocess import PrePostProcessor
 
         if self._folder:
-            path = os.path.join(self._folder, f"ssdlite_person_bgr_{hw[0]}x{hw[1]}.xml")
+            path = os.path.join(self._folder, f"ssdlite_person_{hw[0]}x{hw[1]}.xml")
             if os.path.exists(path) and os.path.exists(path[:-4] + ".bin"):
                 return path
         model = self._core.read_model(self._graph)
         model.reshape({model.inputs[0]: [1, hw[0], hw[1], 3]})
-        steps = PrePostProcessor(model)
-        steps.input().tensor().set_layout(ov.Layout("NHWC"))
-        steps.input().preprocess().reverse_channels()  # the graph wants RGB; frames are BGR
-        model = steps.build()
         if not self._folder:
             return model
         try:
