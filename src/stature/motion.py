@@ -276,6 +276,7 @@ def remove_still_people(background: np.ndarray, boxes: np.ndarray, never_seen: n
     inpainted from the scene around it. Pixels of their box that were seen empty are kept."""
     out = background.copy()
     h, w = never_seen.shape
+    cv2.setRNGSeed(0)  # GrabCut starts from random numbers: the same ones every run (0: the default state)
     for box in boxes:
         x0, y0, x1, y1 = box
         bw, bh = x1 - x0, y1 - y0
