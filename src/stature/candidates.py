@@ -38,16 +38,24 @@ def detect_people(detector, frame: np.ndarray) -> list[Candidate]:
     return start_detecting(detector, frame)()
 
 
+def detector_tiles(size) -> int:
+    """How many square tiles the detector sees a frame of ``size`` (w, h) in (1: whole)."""
+    w, h = size
+    if w <= MAX_TILE_ASPECT * h and h <= MAX_TILE_ASPECT * w:
+        return 1
+    return int(np.ceil(max(w, h) / min(w, h) - 0.25)) + 1
+
+
 def start_detecting(detector, frame: np.ndarray) -> Callable[[], list[Candidate]]:
     """:func:`detect_people` started now, its candidates when the returned function is called: a
     detector with ``submit`` (see detector.py) works on its own thread meanwhile."""
     submit = getattr(detector, "submit", None)
     h, w = frame.shape[:2]
-    if w <= MAX_TILE_ASPECT * h and h <= MAX_TILE_ASPECT * w:
+    n = detector_tiles((w, h))
+    if n == 1:
         tiles = [(np.zeros(4), frame)]
     else:
         side = min(w, h)
-        n = int(np.ceil(max(w, h) / side - 0.25)) + 1
         starts = np.linspace(0, max(w, h) - side, n).round().astype(int)
         tiles = [(np.array([s, 0, s, 0]) if w > h else np.array([0, s, 0, s]),
                   frame[:, s:s + side] if w > h else frame[s:s + side]) for s in starts]  # views: no copies

@@ -74,7 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--method", default=None, choices=["rule", "metric"],
                    help="rule = the paper's Cf(distance) x pixel height; metric = camera model (default when CAL.json has a camera)")
     m.add_argument("--rule", default=None, help="function rule for --method rule (default: the calibration's choice)")
-    m.add_argument("--detector-every", type=int, default=None, help="run the person detector every N frames (speed)")
+    m.add_argument("--detector-every", type=int, default=None,
+                   help="run the person detector every N frames, tracking in between (default: 1, or 2 for wide "
+                        "frames that it sees in tiles)")
     m.add_argument("--paper", action="store_true", help="paper-like configuration: detector on every full frame")
     m.add_argument("--annotated", default=None, help="write an annotated video (boxes, ids, heights) here")
     m.add_argument("--quiet", "-q", action="store_true", help="no progress bar")

@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .calibration import Calibration
-from .candidates import Candidate, motion_blobs, start_detecting
+from .candidates import Candidate, detector_tiles, motion_blobs, start_detecting
 from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import bootstrap_background, enlarge_boxes, make_motion, noise_variance
@@ -36,8 +36,10 @@ class MeasureOptions:
     motion: str = "mog2"
     method: str | None = None  # None: the calibration's default (metric when it has a camera)
     rule: str | None = None  # None: the calibration's chosen rule
-    detector_every: int = 1
-    detector_precision: str = "f32"  # "bf16": a third faster where the CPU has it, boxes move < 1 px
+    # the detector on every frame (1), or every n-th with the tracks' predictions in between;
+    # 0: 1 for frames it sees whole, 2 for wide frames it sees in tiles (three for 16:9)
+    detector_every: int = 0
+    detector_precision: str = "f32"  # "bf16": a third faster where the CPU has it (else f32); boxes move < 1 px
     min_score: float = 0.2  # detector: low scores kept, gated by foreground
     confident_score: float = 0.5
     confirm_score: float = 0.3  # a person must reach this detector score at least once
@@ -115,6 +117,7 @@ class HeightMeasurer:
         self.timer = StageTimer()
         self.n_frames = 0
         self._given = 0  # frames given to update / push
+        self.detector_every = opts.detector_every or (2 if detector_tiles(self.size) > 1 else 1)
         self._ahead: tuple | None = None  # (index, frame, detection, motion) in flight, of push()
         self._worker = None  # the thread pool that push() runs background subtraction on
         self._learning = None  # the background model learning from a frame, in the worker
@@ -212,7 +215,7 @@ class HeightMeasurer:
         """The detector started on every ``detector_every``-th frame given (None on the others;
         counted, not by index: a live source skips frames)."""
         self._given += 1
-        if (self._given - 1) % self.opts.detector_every:
+        if (self._given - 1) % self.detector_every:
             return None
         with self.timer("detector"):
             return start_detecting(self.detector, frame)
