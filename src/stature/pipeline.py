@@ -137,6 +137,8 @@ class HeightMeasurer:
                 if len(found) > 1:  # at most two in flight
                     boxes.append(_boxes_of(found.pop(0)))
             boxes += [_boxes_of(f) for f in found]
+            if detector_tiles(self.size) > 1 and hasattr(self.detector, "release"):
+                self.detector.release(self.size)  # whole frames only here: tiles from now on
             if not frames:
                 return
             background = bootstrap_background(frames, boxes)
