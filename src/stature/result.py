@@ -21,6 +21,7 @@ from __future__ import annotations
 import csv
 import os
 import tempfile
+from array import array
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,17 +51,17 @@ class FrameRow:
 class PersonRecord:
     """Everything kept in memory for one track: compact arrays of its used frames and counts."""
 
-    frames: list[int] = field(default_factory=list)
-    heights: list[float] = field(default_factory=list)
-    m_per_px: list[float] = field(default_factory=list)
-    calibration_sigma: list[float] = field(default_factory=list)
-    speeds: list[float] = field(default_factory=list)
+    frames: array = field(default_factory=lambda: array("l"))
+    heights: array = field(default_factory=lambda: array("d"))
+    m_per_px: array = field(default_factory=lambda: array("d"))
+    calibration_sigma: array = field(default_factory=lambda: array("d"))
+    speeds: array = field(default_factory=lambda: array("d"))
     seen: int = 0
     max_score: float = 0.0
     first_frame: int = -1
     last_frame: int = -1
     not_used: dict = field(default_factory=dict)
-    rows: list[tuple] = field(default_factory=list)  # compact per-frame rows for RESULT.json
+    rows: "RowLog" = field(default_factory=lambda: RowLog())  # compact per-frame rows for RESULT.json
 
     def check(self, row: FrameRow, tolerance_m: float = 0.08, warm_up: int = 5) -> None:
         """A frame whose height is far from this person's recent heights is a failed measurement
@@ -83,8 +84,7 @@ class PersonRecord:
             self.speeds.append(row.speed_mps)
         else:
             self.not_used[row.reason] = self.not_used.get(row.reason, 0) + 1
-        self.rows.append((row.frame, [round(float(v), 1) for v in row.box],
-                          round(float(row.height_m), 4) if row.used else None, row.used, row.reason))
+        self.rows.append(row.frame, row.box, row.height_m if row.used else None, row.used, row.reason)
 
     def absorb(self, other: "PersonRecord") -> None:
         """Add a later fragment of the same person."""
@@ -100,6 +100,44 @@ class PersonRecord:
         for reason, n in other.not_used.items():
             self.not_used[reason] = self.not_used.get(reason, 0) + n
         self.rows += other.rows
+
+
+class RowLog:
+    """A track's per-frame rows for RESULT.json, packed in arrays (some 35 bytes a row, not 300 as
+    Python objects): iterating gives ``(frame, box rounded to 0.1 px, height rounded to 0.1 mm or
+    None, used, reason)`` tuples."""
+
+    _reasons: list[str] = [""]  # reason texts by code, shared (there are only a handful)
+
+    def __init__(self):
+        self.frames, self.boxes, self.heights = array("l"), array("f"), array("d")
+        self.used, self.codes = bytearray(), bytearray()
+
+    def append(self, frame: int, box, height_m: float | None, used: bool, reason: str) -> None:
+        if reason not in self._reasons:
+            self._reasons.append(reason)
+        self.frames.append(int(frame))
+        self.boxes.extend(round(float(v), 1) for v in box)
+        self.heights.append(float("nan") if height_m is None else round(float(height_m), 4))
+        self.used.append(bool(used))
+        self.codes.append(self._reasons.index(reason))
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def __iter__(self):
+        for k, frame in enumerate(self.frames):
+            h = self.heights[k]
+            yield (frame, [round(v, 1) for v in self.boxes[4 * k:4 * k + 4]], None if h != h else h,
+                   bool(self.used[k]), self._reasons[self.codes[k]])
+
+    def __iadd__(self, other: "RowLog") -> "RowLog":
+        self.frames += other.frames
+        self.boxes += other.boxes
+        self.heights += other.heights
+        self.used += other.used
+        self.codes += other.codes
+        return self
 
 
 class Recorder:
