@@ -13,8 +13,8 @@ For each size, one process per configuration on the same video:
 - ``default``: ``stature measure`` as a user runs it.
 
 Prints frames per second of the whole process, the ratio to decode-only, peak resident memory of
-the process (``os.wait4``'s rusage), and the heights against the rendered truth (MAE, worst error,
-people missed). Renders and calibrations are cached under --cache (default .cache/speed); the
+the process (``os.wait4``'s rusage), and the heights against the rendered truth (people found,
+MAE, worst error; then each person's true and estimated heights). Renders and calibrations are cached under --cache (default .cache/speed); the
 marker calibration video of each scene is rendered and calibrated once with `stature calibrate`.
 """
 
@@ -153,7 +153,23 @@ def accuracy(result_path: str, truth: dict) -> dict:
             "duplicates": len(score.duplicate_ids), "mae_cm": 100 * float(errors.mean()) if len(errors) else None,
             "worst_cm": 100 * float(errors.max()) if len(errors) else None,
             "errors_cm": [None if p.error_m is None else round(100 * p.error_m, 2) for p in score.people],
+            "heights_m": [p.height_m for p in score.people], "truth_m": [p.true_height_m for p in score.people],
             "frames": result["frames"]}
+
+
+def heights_table(rows: list[dict]) -> str:
+    """Per person of each video: the true height and each configuration's estimate (cm)."""
+    lines = []
+    for video in dict.fromkeys(r["video"] for r in rows):
+        measured = [r for r in rows if r["video"] == video and r["accuracy"]]
+        if not measured:
+            continue
+        lines.append(f"{video}: height cm, truth / " + " / ".join(r["config"] for r in measured))
+        for k, truth in enumerate(measured[0]["accuracy"]["truth_m"]):
+            cells = ["missed" if r["accuracy"]["heights_m"][k] is None else f"{100 * r['accuracy']['heights_m'][k]:.1f}"
+                     for r in measured]
+            lines.append(f"  person {k:2d}: {100 * truth:.1f} / " + " / ".join(cells))
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
@@ -198,6 +214,7 @@ def main(argv=None) -> int:
                          "fps": fps, "ratio_to_decode": fps / decode_fps if decode_fps else None, "peak_rss_mb": rss,
                          "load_avg_1m": os.getloadavg()[0], "accuracy": acc})
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
+    print(heights_table(rows))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)
