@@ -9,6 +9,13 @@
 4. identities (``tracker``), rows to the CSV and memory (``result.Recorder``), protected learning
    of the background;
 5. at the end: one standing height and 95 % interval per person (``stats``), RESULT.json.
+
+One pipeline for files and live sources: :class:`HeightMeasurer` (``measure_video`` and
+``live`` both drive it). Speed without changing what is computed: frames are decoded on their own
+thread, the detector runs one frame ahead on OpenVINO's thread and the background model on a
+worker thread, each in the same order as one by one; only ``detector_every`` (auto: every 2nd
+frame for wide frames, which the detector sees in three tiles) and ``detector_precision`` change
+results, and ``paper_like`` turns both back.
 """
 
 from __future__ import annotations
