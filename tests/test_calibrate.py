@@ -10,7 +10,7 @@ import pytest
 from _calib_media import MARGIN_M, SIZE_M, media, person_height_errors, swept_range_m, true_corners  # noqa: F401
 from stature import markers
 from stature.calibration import (Calibration, MarkerSpec, calibrate_video, distance_from_bottom, load_calibration,
-                                 marker_observation)
+                                 marker_observation, roll_from_verticals, rule_distance)
 from stature.camera import Camera
 from stature.cli import main
 from stature.errors import UserError
@@ -38,11 +38,11 @@ def assert_refused(capsys, tmp_path, *argv, match: str):
 def test_observation_moves_the_distance_down_to_the_ground_contact():
     marker = MarkerSpec(0.2, 0.05)
     quad = np.array([[100.0, 300], [140, 300], [140, 340], [100, 340]])  # 40 px tall, lower edge at y=340
-    o = marker_observation(7, 1, quad, 480, marker)
+    o = marker_observation(7, 1, quad, (640, 480), marker)
     assert o["height_px"] == pytest.approx(40) and o["cf"] == pytest.approx(0.005)
     assert o["distance_px"] == pytest.approx(140) == distance_from_bottom(340, 480)
     assert o["ground_distance_px"] == pytest.approx(140 - 0.05 / 0.005)
-    flat = marker_observation(7, 1, np.array([[100.0, 300], [140, 300], [142, 310], [98, 310]]), 480,
+    flat = marker_observation(7, 1, np.array([[100.0, 300], [140, 300], [142, 310], [98, 310]]), (640, 480),
                               MarkerSpec(0.2, 0.0, on_floor=True))
     assert flat["height_px"] == pytest.approx(42) and flat["ground_distance_px"] == pytest.approx(175)
 
@@ -348,3 +348,34 @@ def test_load_calibration_round_trip_truncation_and_camera_only(tmp_path):
     assert only.camera is not None and only.rules == {}
     with pytest.raises(UserError, match="no function rule"):
         only.cf(10.0)
+
+
+# ---------------------------------------------------------------------------------- rolled cameras
+@pytest.mark.parametrize("pitch, roll", [(0.0, 5.0), (8.0, 5.0), (15.0, -7.0), (10.0, 0.0)])
+def test_rule_distance_is_level_for_a_rolled_camera(pitch, roll):
+    """Marker sides (vertical segments over the ground) give the roll; after it, ground points at
+    one forward distance share one rule distance, as on a level camera (without: tens of px apart)."""
+    cam = Camera.from_pose((640, 480), 600.0, 1.8, pitch, roll_deg=roll)
+    rng = np.random.default_rng(3)
+    xy = np.c_[rng.uniform(-2, 2, 40), rng.uniform(3, 9, 40)]
+    tops = cam.project(np.c_[xy, np.full(40, 0.27)]) + rng.normal(0, 0.2, (40, 2))
+    bottoms = cam.project(np.c_[xy, np.full(40, 0.034)]) + rng.normal(0, 0.2, (40, 2))
+    got = roll_from_verticals(tops, bottoms, cam.image_size)
+    assert abs(abs(got) - abs(roll)) < 0.3 and (roll == 0 or np.sign(got) == -np.sign(roll))
+    line = cam.project(np.c_[np.linspace(-2.5, 2.5, 11), np.full(11, 6.0), np.zeros(11)])
+    turned = rule_distance(line, cam.image_size, got)
+    assert np.ptp(turned) < 1.5  # 0.2 px noise on the sides: ~0.1 deg
+    if roll:
+        assert np.ptp(distance_from_bottom(line[:, 1], 480)) > 30
+    assert rule_distance([[100.0, 340.0]], (640, 480), 0.0)[0] == pytest.approx(140)
+
+
+def test_calibration_keeps_its_roll_and_refuses_a_wild_one():
+    cal = Calibration((640, 480), rules={"linear": {"name": "linear", "params": [0.01, 0.0]}},
+                      chosen_rule="linear", rule_roll_deg=-4.5)
+    back = Calibration.from_dict(json.loads(json.dumps(cal.to_dict())))
+    assert back.rule_roll_deg == -4.5
+    assert back.rule_distance([[319.5, 239.5]])[0] == pytest.approx(240.5)
+    bad = cal.to_dict() | {"rule_roll_deg": 80}
+    with pytest.raises(UserError, match="rule_roll_deg"):
+        Calibration.from_dict(bad)

@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from _measure_media import render, rule_calibration, walker_scene
+from _measure_media import render, rolled_scene, rule_calibration, still_scene, walker_scene
 from stature.calibration import Calibration
 from stature.camera import Camera
 from stature.cli import main
@@ -84,6 +84,37 @@ def test_rule_method_within_the_papers_physics(scene_media):
     assert score.found == 2 and not score.phantom_ids
     for p in score.people:
         assert abs(p.error_m) < 0.08
+
+
+@pytest.mark.slow
+def test_people_who_never_move_are_measured_whole(tmp_path_factory):
+    """Standing still from the first frame to the last: the background is made without them, so
+    their heads (against a wall, grey hair) are not left in it. The place behind them was never
+    seen: it is filled in from each side, which across a window's edge gives a grey that the
+    grey-haired one's hair matches (-2.6 cm; the face before the plain wall: 0.0)."""
+    scene = still_scene()
+    path, truth = render(scene, str(tmp_path_factory.mktemp("still")))
+    score = score_result(measure_video(path, Calibration(scene.image_size, camera=scene.camera)), truth)
+    assert score.found == 2 and not score.phantom_ids and not score.duplicate_ids
+    for p in score.people:
+        assert abs(p.error_m) < (0.03 if p.truth_id == 1 else 0.01), (p.truth_id, p.height_m, p.true_height_m)
+
+
+@pytest.mark.slow
+def test_rule_method_on_a_rolled_camera_reads_alike_across_the_frame(tmp_path_factory):
+    """With a 5 deg roll the distance from the frame's bottom changes across the frame at one
+    distance from the camera (the walker read 1.73 -> 2.22 m); taken in the frame turned level it
+    does not: the rule's tilt error only (+6..8 cm at 8 deg), steady along the walk."""
+    scene = rolled_scene()
+    path, truth = render(scene, str(tmp_path_factory.mktemp("rolled")))
+    cal = rule_calibration(scene.camera)
+    assert abs(abs(cal.rule_roll_deg) - 5.0) < 0.2
+    result = measure_video(path, cal, MeasureOptions(method="rule"))
+    score = score_result(result, truth)
+    assert score.found == 1 and not score.phantom_ids
+    assert 0.0 < score.people[0].error_m < 0.09
+    used = np.array([r["height_m"] for r in result["per_frame"] if r["used"]])
+    assert len(used) > 20 and np.ptp(used) < 0.08
 
 
 @pytest.mark.slow

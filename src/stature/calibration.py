@@ -17,6 +17,8 @@ CAL.json schema (``"schema": "stature.calibration", "version": 1``)::
       "rules": {name: {"name", "params", "rms", "loo_rms", "n"}},   # Cf(ground distance px)
       "chosen_rule": name | null,
       "valid_range_px": [lo, hi] | null,   # ground-contact distances the rules were fitted over
+      "rule_roll_deg": float,              # the image turned by this about its centre before
+                                           # distances are taken (0 when absent; see below)
       "camera": Camera.to_dict() | null,   # metric camera (issue "metric heights")
       "camera_report": {...}                # residuals, parameter sigmas, warnings
     }
@@ -29,6 +31,14 @@ camera_report of a marker calibration (see :func:`stature.bundle.solve_camera`):
 
 ``distance_px`` is the marker's lower edge's distance from the frame's bottom; ``ground_distance_px``
 moves it down to the ground contact with the margin (margin / Cf pixels). Cf = size / height_px.
+
+Rolled cameras: the paper's distance from the frame's bottom stands for the distance from the
+camera only while the horizon is level in the image. With a roll, points at one distance lie on
+a slanted line and Cf(d) mixes near and far (a 1.8 m walker read 1.73-2.22 m across a frame
+rolled 5 deg). The upright marker's sides point at the vertical vanishing point, whose direction
+from the image centre is square to the horizon (:func:`roll_from_verticals`); distances are then
+taken in the image turned by ``rule_roll_deg`` about its centre (:func:`rule_distance`), the same
+for the marker and for people. A level camera's roll comes out ~0 and changes nothing.
 """
 
 from __future__ import annotations
@@ -69,6 +79,7 @@ class Calibration:
     rules: dict[str, dict] = field(default_factory=dict)
     chosen_rule: str | None = None
     valid_range_px: tuple[float, float] | None = None
+    rule_roll_deg: float = 0.0
     camera: Camera | None = None
     camera_report: dict = field(default_factory=dict)
     created: str = field(default_factory=lambda: _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
@@ -84,6 +95,10 @@ class Calibration:
             have = ", ".join(sorted(self.rules)) or "none"
             raise UserError(f"calibration has no function rule {name!r} (it has: {have})")
         return evaluate_rule(self.rules[name], np.asarray(ground_distance_px, dtype=float))
+
+    def rule_distance(self, points_px) -> np.ndarray:
+        """The rules' distance from the frame's bottom of image point(s) (N, 2) (see the module doc)."""
+        return rule_distance(points_px, self.image_size, self.rule_roll_deg)
 
     def in_valid_range(self, ground_distance_px) -> np.ndarray:
         d = np.asarray(ground_distance_px, dtype=float)
@@ -112,6 +127,7 @@ class Calibration:
             "rules": self.rules,
             "chosen_rule": self.chosen_rule,
             "valid_range_px": list(self.valid_range_px) if self.valid_range_px else None,
+            "rule_roll_deg": self.rule_roll_deg,
             "camera": self.camera.to_dict() if self.camera is not None else None,
             "camera_report": self.camera_report,
         }
@@ -141,6 +157,9 @@ class Calibration:
                 raise ValueError(f"chosen_rule {chosen!r} is not among the rules")
             vr = d.get("valid_range_px")
             vr = (float(vr[0]), float(vr[1])) if vr else None
+            roll = float(d.get("rule_roll_deg") or 0.0)
+            if not np.isfinite(roll) or abs(roll) >= 45:
+                raise ValueError(f"rule_roll_deg must be a finite angle under 45 degrees, not {roll}")
             camera = camera_from_dict(d["camera"], expect_size=size) if d.get("camera") else None
             if camera is None and not rules:
                 raise ValueError("it holds neither a camera nor a function rule")
@@ -151,7 +170,7 @@ class Calibration:
         return Calibration(
             image_size=size, source=dict(d.get("source") or {}), marker=marker,
             observations=list(d.get("observations") or []), rules=rules, chosen_rule=chosen,
-            valid_range_px=vr, camera=camera, camera_report=dict(d.get("camera_report") or {}),
+            valid_range_px=vr, rule_roll_deg=roll, camera=camera, camera_report=dict(d.get("camera_report") or {}),
             created=str(d.get("created", "")),
         )
 
@@ -203,24 +222,59 @@ def distance_from_bottom(y, image_height: int) -> np.ndarray:
     return image_height - np.asarray(y, dtype=float)
 
 
-def marker_observation(frame: int, marker_id: int, corners: np.ndarray, image_height: int,
-                       marker: MarkerSpec, refined: bool = True) -> dict:
+def rule_distance(points_px, image_size, roll_deg: float = 0.0) -> np.ndarray:
+    """Distance from the frame's bottom of image point(s) (N, 2) once the image is turned by
+    ``roll_deg`` about its centre (positive: the vertical vanishing point lies clockwise of
+    straight below the centre, as when the camera is rolled to the left); 0 is the paper's
+    ``image_height - y``."""
+    p = np.asarray(points_px, dtype=float).reshape(-1, 2)
+    w, h = image_size
+    cx, cy = (w - 1) / 2, (h - 1) / 2
+    t = np.radians(roll_deg)
+    y_turned = cy + (p[:, 0] - cx) * np.sin(t) + (p[:, 1] - cy) * np.cos(t)
+    return distance_from_bottom(y_turned, h)
+
+
+def roll_from_verticals(tops: np.ndarray, bottoms: np.ndarray, image_size) -> float:
+    """The camera's roll (degrees, :func:`rule_distance`'s sign) from image segments of vertical
+    lines (the upright marker's sides, (N, 2) top and bottom ends): their common vanishing point
+    (least squares over the normalised lines) lies, seen from the image centre, square to the
+    horizon. Parallel sides (a level camera: the point at infinity) give their direction."""
+    tops, bottoms = np.asarray(tops, float).reshape(-1, 2), np.asarray(bottoms, float).reshape(-1, 2)
+    w, h = image_size
+    centre, scale = np.array([(w - 1) / 2, (h - 1) / 2]), float(max(w, h))
+    a = np.c_[(tops - centre) / scale, np.ones(len(tops))]
+    b = np.c_[(bottoms - centre) / scale, np.ones(len(bottoms))]
+    lines = np.cross(a, b)
+    lines /= np.maximum(np.linalg.norm(lines[:, :2], axis=1, keepdims=True), 1e-12)
+    vp = np.linalg.svd(lines)[2][-1]  # the point nearest to all the lines
+    down = vp[:2] * np.sign(vp[2]) if abs(vp[2]) > 1e-12 else vp[:2]
+    if abs(vp[2]) <= 1e-12 or np.linalg.norm(vp[:2]) / abs(vp[2]) > 1e6:  # at infinity: the sides' direction
+        down = np.mean(bottoms - tops, axis=0)
+    if np.dot(down, np.mean(bottoms - tops, axis=0)) < 0:  # above the centre: a camera looking up
+        down = -down
+    return float(np.degrees(np.arctan2(down[0], down[1])))
+
+
+def marker_observation(frame: int, marker_id: int, corners: np.ndarray, image_size, marker: MarkerSpec,
+                       refined: bool = True, roll_deg: float = 0.0) -> dict:
     """One frame's measurements of the marker (corners TL, TR, BR, BL in image order).
 
     Upright board: height = mean of the two vertical sides, distance = its lower side's distance
-    from the frame's bottom, moved down by the margin (``margin / Cf`` pixels) to the ground contact.
-    On the floor the vertical sides are foreshortened: the height is the mean of the two horizontal
-    sides and the distance is that of the marker's centre, which lies on the ground."""
+    from the frame's bottom (:func:`rule_distance`), moved down by the margin (``margin / Cf``
+    pixels) to the ground contact. On the floor the vertical sides are foreshortened: the height
+    is the mean of the two horizontal sides and the distance is that of the marker's centre, which
+    lies on the ground."""
     from . import markers
 
     c = np.asarray(corners, dtype=float).reshape(4, 2)
     if marker.on_floor:
         size_px = float((np.linalg.norm(c[1] - c[0]) + np.linalg.norm(c[2] - c[3])) / 2)
-        distance = float(distance_from_bottom(c[:, 1].mean(), image_height))
+        distance = float(rule_distance(c.mean(axis=0), image_size, roll_deg)[0])
         ground = distance
     else:
         size_px = markers.height_px(c)
-        distance = float(distance_from_bottom(markers.lower_edge_y(c), image_height))
+        distance = float(rule_distance((c[2] + c[3]) / 2, image_size, roll_deg)[0])
         ground = distance - marker.margin_m * size_px / marker.size_m
     return {"frame": int(frame), "marker_id": int(marker_id), "corners": c.tolist(), "height_px": size_px,
             "distance_px": distance, "ground_distance_px": float(ground), "cf": marker.size_m / size_px,
@@ -324,7 +378,11 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
     n_unrefined = len(seen) - len(refined)
     if len(refined) >= max(MIN_MARKER_FRAMES, len(seen) // 2):
         seen = refined  # the detector's own corners sit ~0.3-1 px inside: keep them out
-    observations = [marker_observation(i, mid, c, h, marker, ok) for i, mid, c, ok in seen]
+    roll = 0.0
+    if not marker.on_floor and len(seen) >= MIN_MARKER_FRAMES:
+        quads = np.array([c for _, _, c, _ in seen], float)
+        roll = roll_from_verticals(quads[:, [0, 1]].reshape(-1, 2), quads[:, [3, 2]].reshape(-1, 2), (w, h))
+    observations = [marker_observation(i, mid, c, (w, h), marker, ok, roll) for i, mid, c, ok in seen]
     if len(observations) < MIN_MARKER_FRAMES:
         raise UserError(f"only {len(observations)} frames of {video_path} show the whole marker; need at least "
                         f"{MIN_MARKER_FRAMES}: film it longer, moving from near to far")
@@ -370,7 +428,7 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
                           marker.marker_id if marker.marker_id is not None else observations[0]["marker_id"],
                           marker.on_floor),
         observations=observations, rules=rules, chosen_rule=chosen,
-        valid_range_px=(float(d.min()), float(d.max())), camera=camera, camera_report=report,
+        valid_range_px=(float(d.min()), float(d.max())), rule_roll_deg=roll, camera=camera, camera_report=report,
     )
 
 

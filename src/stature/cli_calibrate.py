@@ -103,6 +103,8 @@ def summary(cal: Calibration, output: str) -> str:
         if cal.valid_range_px:
             lo, hi = cal.valid_range_px
             lines.append(f"valid ground distances: {lo:.0f}..{hi:.0f} px from the frame's bottom")
+        if abs(cal.rule_roll_deg) >= 0.5:
+            lines.append(f"the camera is rolled: distances are taken in the frame turned {cal.rule_roll_deg:+.1f}° level")
     rep = cal.camera_report or {}
     if cal.camera is not None and rep.get("method") == "bundle-adjustment":
         parts = [f"focal {_pm(rep, 'focal_px', '.1f', ' px')}", f"pitch {_pm(rep, 'pitch_deg', '.2f', '°')}",

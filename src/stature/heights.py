@@ -3,7 +3,8 @@
 - ``metric``: :meth:`Camera.heights` (undistorts, puts the sole on the ground, height where the
   vertical there meets the head ray): exact at any tilt, roll and position.
 - ``rule``: the paper's ``Cf(d) x pixel height``, ``d`` the sole's distance from the frame's
-  bottom; frames whose ``d`` lies outside the calibrated range are not used.
+  bottom (of the image turned level when the camera is rolled: ``Calibration.rule_distance``);
+  frames whose ``d`` lies outside the calibrated range are not used.
 
 Both also give what the tracker and the statistics need: the image's vertical at a person, a
 ground position to track, metres per pixel at the person, and the calibration's error there.
@@ -13,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .calibration import Calibration, distance_from_bottom
+from .calibration import Calibration
 from .errors import UserError
 
 METHODS = ("rule", "metric")
@@ -114,7 +115,7 @@ class HeightMeter:
             h = self.camera.heights(head_px, sole_px)
             in_range = np.isfinite(self.camera.ground_points(sole_px)[:, 0])
         else:
-            d = distance_from_bottom(sole_px[:, 1], self.image_height)
+            d = self.calibration.rule_distance(sole_px)
             h = self.calibration.cf(d, self.rule) * length
             in_range = self.calibration.in_valid_range(d)
         h = np.where(np.isfinite(h), h, np.nan)
