@@ -121,3 +121,28 @@ def test_normalise_undoes_a_global_light_change():
     outside[10:30, 50:58] = False
     assert (mask[outside] == BACKGROUND).mean() > 0.98
     assert make_motion("none").normalise(dim) is dim
+
+
+def test_a_person_who_never_moves_is_painted_out_head_and_all():
+    """A person standing still through every sample, with hair of the wall's colour and the head's
+    top above the detector's box (as SSDLite boxes a grey head): the empty scene is still
+    recovered where the head was."""
+    rng = np.random.default_rng(5)
+    h, w = 240, 200
+    bg = np.zeros((h, w, 3), np.float64)
+    bg[:120] = (170, 185, 200)  # a light wall ...
+    bg[120:] = (60, 120, 70)  # ... over grass
+    bg += rng.normal(0, 4, bg.shape)  # texture of its own
+    person = bg.copy()
+    yy, xx = np.mgrid[0:h, 0:w]
+    head = (xx - 100) ** 2 + (yy - 52) ** 2 <= 11 ** 2
+    person[head] = (120, 150, 205)  # a face ...
+    person[head & (yy < 50)] = (165, 181, 197)  # ... under hair of the wall's colour
+    person[62:140, 82:118] = (40, 150, 200)  # shirt
+    person[140:215, 86:98] = person[140:215, 102:114] = (90, 50, 30)  # legs
+    frames = [np.clip(person + rng.normal(0, 1.5, bg.shape), 0, 255).astype(np.uint8) for _ in range(9)]
+    boxes = [np.array([[78.0, 53, 122, 216]])] * 9  # box top 12 px below the head top (41)
+    out = bootstrap_background(frames, boxes).astype(float)
+    err = np.abs(out - bg).max(axis=2)
+    assert np.median(err[head]) < 12  # the wall again, not the face
+    assert np.median(err[62:140, 82:118]) < 25  # nor the shirt

@@ -74,3 +74,19 @@ def test_no_foreground_cut_by_edge_lying_and_no_mask():
     assert not locate_person(lying.image, mask_l, bg_l, lying.box, (0.0, -1.0)).upright
     raw = locate_person(fig.image, None, None, fig.box)
     np.testing.assert_allclose(raw.sole, [(fig.box[0] + fig.box[2]) / 2, fig.box[3]])
+
+
+def test_lean_is_measured_along_the_body_axis():
+    """A standing person's upper half with arms held out is about as wide as tall: upright all the
+    same; a body leaning 30 deg is not."""
+    from stature.silhouette import MAX_TILT_DEG, _tilt_deg
+
+    standing = np.zeros((60, 120), bool)  # head to hips
+    standing[0:14, 52:68] = True  # head
+    standing[14:60, 40:80] = True  # torso
+    standing[16:60, 4:16] = standing[16:54, 104:116] = True  # arms well out, uneven lengths
+    standing[16:22, 4:40] = standing[16:22, 80:116] = True
+    assert _tilt_deg(standing) < 5
+    yy, xx = np.mgrid[0:120, 0:120]
+    leaning = np.abs(xx - (20 + np.tan(np.radians(30)) * (119 - yy))) < 12
+    assert abs(_tilt_deg(leaning) - 30) < 3 and _tilt_deg(leaning) > MAX_TILT_DEG

@@ -280,19 +280,38 @@ def remove_still_people(background: np.ndarray, boxes: np.ndarray, never_seen: n
     for box in boxes:
         x0, y0, x1, y1 = box
         bw, bh = x1 - x0, y1 - y0
-        rx0, ry0 = int(max(0, x0 - 0.3 * bw)), int(max(0, y0 - 0.15 * bh))
+        rx0, ry0 = int(max(0, x0 - 0.3 * bw)), int(max(0, y0 - 0.3 * bh))
         rx1, ry1 = int(min(w, x1 + 0.3 * bw)), int(min(h, y1 + 0.15 * bh))
         if never_seen[int(max(0, y0)):int(y1), int(max(0, x0)):int(x1)].mean() < 0.5 or rx1 - rx0 < 8 or ry1 - ry0 < 8:
             continue
         roi = np.ascontiguousarray(out[ry0:ry1, rx0:rx1])
-        rect = (int(max(0, x0 - rx0 - 0.05 * bw)), int(max(0, y0 - ry0 - 0.05 * bh)),
-                int(min(rx1 - rx0 - 1, 1.1 * bw)), int(min(ry1 - ry0 - 1, 1.1 * bh)))
-        gc = np.zeros(roi.shape[:2], np.uint8)
-        cv2.grabCut(roi, gc, rect, np.zeros((1, 65)), np.zeros((1, 65)), 3, cv2.GC_INIT_WITH_RECT)
+        gc = _grabcut_seeds(roi.shape[:2], np.array([x0 - rx0, y0 - ry0, x1 - rx0, y1 - ry0]))
+        cv2.grabCut(roi, gc, None, np.zeros((1, 65)), np.zeros((1, 65)), 4, cv2.GC_INIT_WITH_MASK)
         person = ((gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)).astype(np.uint8)
         hole = (cv2.dilate(person, np.ones((5, 5), np.uint8)) & never_seen[ry0:ry1, rx0:rx1]).astype(bool)
         out[ry0:ry1, rx0:rx1] = fill_rows(roi, hole)
     return out
+
+
+def _grabcut_seeds(shape, box: np.ndarray) -> np.ndarray:
+    """GrabCut's starting labels for a person in ``box`` (xyxy, in the region of ``shape``):
+    background outside the box grown by a twentieth, and a head's width and height above its
+    middle (a detector box can stop at the forehead); probably person inside; surely person along
+    the upper body's axis (a thin column over the face, neck and chest, where an upright person
+    always is: a grey head or a face against a wall of its colour is what GrabCut drops first)."""
+    x0, y0, x1, y1 = box
+    bw, bh = x1 - x0, y1 - y0
+    gc = np.full(shape, cv2.GC_BGD, np.uint8)
+    gy0, gy1 = int(max(0, y0 - 0.05 * bh)), int(min(shape[0], y1 + 0.05 * bh))
+    gx0, gx1 = int(max(0, x0 - 0.05 * bw)), int(min(shape[1], x1 + 0.05 * bw))
+    gc[gy0:gy1, gx0:gx1] = cv2.GC_PR_FGD
+    cx = (x0 + x1) / 2
+    head = 0.08 * bh  # half a head's width and more: above the box only the head can be
+    gc[int(max(0, y0 - 0.12 * bh)):gy0, int(max(0, cx - head)):int(min(shape[1], cx + head + 1))] = cv2.GC_PR_FGD
+    half = max(1.0, 0.04 * bh)
+    sy0, sy1 = int(max(0, y0 + 0.08 * bh)), int(min(shape[0], y0 + 0.45 * bh))
+    gc[sy0:sy1, int(max(0, cx - half)):int(min(shape[1], cx + half + 1))] = cv2.GC_FGD
+    return gc
 
 
 def fill_rows(image: np.ndarray, hole: np.ndarray) -> np.ndarray:

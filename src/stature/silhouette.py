@@ -334,13 +334,17 @@ def _box_at_edge(box: np.ndarray, size) -> bool:
 
 
 def _tilt_deg(person: np.ndarray) -> float:
-    ys, xs = np.nonzero(person)
-    if len(xs) < 10:
+    """Lean of the body's axis from the vertical, degrees: the line through the middles of the
+    pixel rows (the median column of each row; arms on both sides leave it on the axis, where
+    the principal axis of a standing person's upper half, about as wide as tall, is any way)."""
+    rows = np.flatnonzero(person.any(axis=1))
+    if len(rows) < 5:
         return 90.0
-    cov = np.cov(np.stack([xs, ys]).astype(float))
-    evals, evecs = np.linalg.eigh(cov)
-    major = evecs[:, 1]
-    return float(np.degrees(np.arccos(min(1.0, abs(major[1])))))
+    p = person[rows].astype(np.float64)
+    cum = np.cumsum(p, axis=1)
+    mid = np.argmax(cum >= cum[:, -1:] / 2, axis=1).astype(float)  # the median column of each row
+    slope = np.polyfit(rows.astype(float), mid, 1)[0]
+    return float(np.degrees(np.arctan(abs(slope))))
 
 
 def _from_box(box: np.ndarray, size) -> Silhouette:
