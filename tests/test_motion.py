@@ -25,10 +25,13 @@ def _scene(seed=0, noise=1.5):
     return bg, frame
 
 
+@pytest.mark.parametrize("scale", [1.0, 0.5])
 @pytest.mark.parametrize("name", ["mog2", "knn", "running-average"])
-def test_seeded_model_finds_person_and_labels_shadow(name):
+def test_seeded_model_finds_person_and_labels_shadow(name, scale):
+    """Also run on frames shrunk to half (ScaledMotion): the mask and the background come back
+    at full size."""
     bg, frame = _scene()
-    m = make_motion(name)
+    m = make_motion(name, scale=scale)
     m.seed(bg)
     for _ in range(5):
         m.learn(frame())
@@ -40,13 +43,15 @@ def test_seeded_model_finds_person_and_labels_shadow(name):
     outside[10:30, 50:58] = False
     outside[50:56, 45:75] = False
     assert (mask[outside] == BACKGROUND).mean() > 0.99
+    assert mask.shape == bg.shape[:2] and m.background().shape == bg.shape
     assert np.abs(m.background().astype(int) - bg).max() <= 8
 
 
+@pytest.mark.parametrize("scale", [1.0, 0.5])
 @pytest.mark.parametrize("name", ["mog2", "knn", "running-average"])
-def test_apply_does_not_learn_and_protected_person_is_not_absorbed(name):
+def test_apply_does_not_learn_and_protected_person_is_not_absorbed(name, scale):
     bg, frame = _scene(1)
-    m = make_motion(name, learning_rate=0.05)
+    m = make_motion(name, learning_rate=0.05, scale=scale)
     m.seed(bg)
     box = np.array([[48, 8, 60, 32]])
     for _ in range(60):  # a person standing still, protected by the tracker's box
@@ -54,9 +59,11 @@ def test_apply_does_not_learn_and_protected_person_is_not_absorbed(name):
         m.apply(f)
         m.learn(f, protect=box)
     assert (m.apply(frame(person_at=(50, 10)))[10:30, 50:58] == FOREGROUND).mean() > 0.95
+    assert np.abs(m.background()[10:30, 50:58].astype(int) - bg[10:30, 50:58]).max() <= 8
     for _ in range(60):  # unprotected: absorbed with this fast rate
         m.learn(frame(person_at=(50, 10)))
     assert (m.apply(frame(person_at=(50, 10)))[10:30, 50:58] == FOREGROUND).mean() < 0.2
+    assert np.abs(m.background()[10:30, 50:58].astype(int) - (30, 40, 200)).max() < 40
 
 
 def test_unseeded_model_takes_first_frame_as_background():

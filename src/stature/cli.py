@@ -77,7 +77,11 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--detector-every", type=int, default=None,
                    help="run the person detector every N frames, tracking in between (default: 1, or 2 for wide "
                         "frames that it sees in tiles)")
-    m.add_argument("--paper", action="store_true", help="paper-like configuration: detector on every full frame")
+    m.add_argument("--paper", action="store_true",
+                   help="paper-like configuration: detector on every full frame, background subtraction at full size")
+    m.add_argument("--motion-scale", type=_positive_float, default=None,
+                   help="background subtraction on frames shrunk to this share (0.5: half size, 1: full size; "
+                        "default: half for frames wider than 600 px)")
     m.add_argument("--annotated", default=None, help="write an annotated video (boxes, ids, heights) here")
     m.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
 

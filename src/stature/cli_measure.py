@@ -20,7 +20,12 @@ def cmd_measure(args) -> int:
         raise UserError(f"--detector-every must be at least 1, got {every}")
     if paper and every not in (None, 1):
         raise UserError("--paper runs the detector on every frame: leave out --detector-every")
-    options = MeasureOptions(motion=args.motion, method=args.method, rule=args.rule)
+    scale = getattr(args, "motion_scale", None)
+    if scale is not None and not 0.1 <= scale <= 1.0:
+        raise UserError(f"--motion-scale must be between 0.1 and 1, got {scale}")
+    if paper and scale not in (None, 1.0):
+        raise UserError("--paper subtracts the background at full size: leave out --motion-scale")
+    options = MeasureOptions(motion=args.motion, method=args.method, rule=args.rule, motion_scale=scale or 0.0)
     if paper:
         options = paper_like(options)
     elif every is not None:

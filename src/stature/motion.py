@@ -198,7 +198,57 @@ class NoMotion(MotionModel):
         return None
 
 
-def make_motion(name: str, learning_rate: float = 1.0 / 500) -> MotionModel:
+class ScaledMotion(MotionModel):
+    """Another model run on frames shrunk by ``scale`` (its cost falls with the pixel count: MOG2
+    takes ~25 ms on a 1280x720 frame, ~6 ms at half size), its mask grown back to full size; the
+    background it gives is full size, an exponential average learnt at the same rate outside the
+    protected boxes (a person's outline is then located to a fraction of a full-size pixel from
+    colour against it, see silhouette.py; the mask only has to say roughly which pixels are the
+    person)."""
+
+    def __init__(self, inner: MotionModel, scale: float):
+        super().__init__(inner.learning_rate)
+        self.inner, self.scale = inner, float(scale)
+        self.name, self.has_mask = inner.name, inner.has_mask
+        self._mean: np.ndarray | None = None  # float32 full-size background
+
+    def _small(self, frame: np.ndarray) -> np.ndarray:
+        h, w = frame.shape[:2]
+        size = (max(1, round(w * self.scale)), max(1, round(h * self.scale)))
+        return cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
+
+    def apply(self, frame: np.ndarray) -> np.ndarray | None:
+        if self._mean is None:
+            self.seed(frame)
+        small = self.inner.apply(self._small(frame))
+        if small is None:
+            return None
+        return cv2.resize(small, (frame.shape[1], frame.shape[0]), interpolation=cv2.INTER_NEAREST)
+
+    def seed(self, background_bgr: np.ndarray, noise_var: float | None = None) -> None:
+        # a shrunk pixel averages 1/scale^2 pixels: its noise variance is that much smaller
+        self.inner.seed(self._small(background_bgr), None if noise_var is None else noise_var * self.scale ** 2)
+        self._mean = np.asarray(background_bgr, np.float32).copy()
+        self._background = np.ascontiguousarray(background_bgr)
+
+    def learn(self, frame: np.ndarray, protect: np.ndarray | None = None, rate_scale: float = 1.0) -> None:
+        boxes = None if protect is None else np.asarray(protect, float).reshape(-1, 4)
+        self.inner.learn(self._small(frame), None if boxes is None else boxes * self.scale, rate_scale)
+        if self._mean is None:
+            self.seed(frame)
+            return
+        free = np.full(frame.shape[:2], 255, np.uint8)
+        if boxes is not None:
+            for x0, y0, x1, y1 in _clip_boxes(boxes, frame.shape):
+                free[y0:y1, x0:x1] = 0
+        cv2.accumulateWeighted(frame, self._mean, min(1.0, self.learning_rate * rate_scale), mask=free)
+        self._background = cv2.convertScaleAbs(self._mean)
+
+
+def make_motion(name: str, learning_rate: float = 1.0 / 500, scale: float = 1.0) -> MotionModel:
+    """The named model; ``scale`` < 1 runs it on shrunk frames (:class:`ScaledMotion`)."""
+    if scale < 1.0 and name in ("mog2", "knn", "running-average"):
+        return ScaledMotion(make_motion(name, learning_rate), scale)
     if name == "mog2":
         return MOG2Motion(learning_rate)
     if name == "knn":

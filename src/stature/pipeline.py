@@ -55,6 +55,9 @@ class MeasureOptions:
     bootstrap_samples: int = 15
     bootstrap_seconds: float = 8.0
     learn_every: int = 5
+    # background subtraction on frames shrunk to this share of their size (0: auto, half size for
+    # frames wider than MOTION_FULL_WIDTH; 1: full size); the background stays full size
+    motion_scale: float = 0.0
     min_hits: int = 3
     max_gap_s: float = 1.0
     min_seen_s: float = 1.0  # a track seen for less time is no person (flicker, a part of someone)
@@ -64,8 +67,9 @@ class MeasureOptions:
 
 def paper_like(options: MeasureOptions) -> MeasureOptions:
     """``options`` with people found the paper's way, for comparison: the detector on every whole
-    frame at full precision (the rest of the pipeline unchanged)."""
-    return replace(options, detector_every=1, detector_precision="f32")
+    frame at full precision, the background subtracted at full size (the rest of the pipeline
+    unchanged)."""
+    return replace(options, detector_every=1, detector_precision="f32", motion_scale=1.0)
 
 
 def measure_video(video_path: str, calibration: Calibration, options: MeasureOptions | None = None,
@@ -118,7 +122,7 @@ class HeightMeasurer:
 
             detector = SSDLitePersonDetector(min_score=opts.min_score, precision=opts.detector_precision)
         self.detector = detector
-        self.motion = make_motion(opts.motion)
+        self.motion = make_motion(opts.motion, scale=motion_scale(self.size, opts))
         self.tracker = Tracker(min_hits=opts.min_hits, max_gap=max(1, round(opts.max_gap_s * fps)))
         self.recorder = Recorder(csv_path)
         self.timer = StageTimer()
@@ -270,6 +274,15 @@ class HeightMeasurer:
 
 
 # ---------------------------------------------------------------------- stages
+MOTION_FULL_WIDTH = 600  # wider frames get their background subtraction at half size by default
+
+
+def motion_scale(size, opts: MeasureOptions) -> float:
+    if opts.motion_scale:
+        return float(opts.motion_scale)
+    return 0.5 if size[0] > MOTION_FULL_WIDTH else 1.0
+
+
 def bootstrap_samples(source: VideoSource, opts: MeasureOptions):
     """Frames sampled evenly over the first seconds of a video, for the background (yielded as
     they are decoded)."""
