@@ -186,6 +186,19 @@ def test_sole_under_head_moves_the_lowest_point_away_by_the_shoe_reach():
     assert not meter.plausible_box(np.r_[head[0] - [20, -110], lowest[0] + [20, 0]])  # a child-sized blob
 
 
+@pytest.mark.parametrize("camera_m, person_m, distance_m", [(3.2, 1.72, 7.0), (1.75, 1.75, 5.0), (1.0, 1.98, 6.0)])
+def test_sole_model_error_grows_with_the_view_from_above(camera_m, person_m, distance_m):
+    """The sole model's 5 cm on the ground is (camera height - person height) / distance of the
+    height: ~1 cm from 3.2 m up at 7 m, nothing from head height."""
+    cam = Camera.from_pose((1280, 720), 950, camera_m, 12.0 if camera_m > 2 else 2.0)
+    meter = HeightMeter(Calibration((1280, 720), camera=cam))
+    head, sole = cam.project(np.array([[0.4, distance_m, person_m], [0.4, distance_m, 0.0]]))
+    sigma = meter.sole_model_sigma(head[None], sole[None])[0]
+    assert sigma == pytest.approx(0.05 * abs(camera_m - person_m) / distance_m, rel=0.05, abs=2e-4)
+    both = meter.systematic_sigma(head[None], sole[None], np.array([person_m]))[0]
+    assert both == pytest.approx(sigma)  # a camera given as known: no calibration error
+
+
 def test_rule_meter_refuses_out_of_range_and_uses_the_frames_vertical():
     cam = Camera.from_pose((640, 480), 600, 2.0, 8.0)
     meter = HeightMeter(rule_calibration(cam))

@@ -32,6 +32,11 @@ FOOT_HALF_LENGTH = 0.082
 FOOT_HALF_BREADTH = 0.029
 FOOT_AHEAD = 0.0325
 WALKING_MPS = 0.3  # slower: standing, taken to face the camera
+# ... and how far off that model may put the point under the head (1 sigma, metres on the ground,
+# the same in every frame of a person: a foot that reaches further, a person facing aside). How much
+# it moves a height depends on the view: (camera height - person height) / distance, ~0 for a
+# camera at head height, 0.2 for one 3.2 m up at 7 m (where walkers read +1.2..1.7 cm)
+SOLE_MODEL_SIGMA_M = 0.05
 # The paper's Cf x pixel height takes the scale of a small object near the ground for the whole
 # body; a camera looking down magnifies the upper body (nearer to it), a few per cent of the
 # height at 10-18 deg of tilt on the rendered scenes: the rule method's own error, 1 sigma.
@@ -122,6 +127,27 @@ class HeightMeter:
         with np.errstate(divide="ignore", invalid="ignore"):
             m_per_px = np.where(length > 0, h / length, np.nan)
         return h, in_range, m_per_px
+
+    def systematic_sigma(self, head_px: np.ndarray, sole_px: np.ndarray, heights: np.ndarray) -> np.ndarray:
+        """1-sigma error of each height that is the same in every frame of a person: the
+        calibration's (:meth:`calibration_sigma`) and, with a camera, the sole model's
+        (:meth:`sole_model_sigma`), in quadrature."""
+        return np.hypot(self.calibration_sigma(head_px, sole_px, heights), self.sole_model_sigma(head_px, sole_px))
+
+    def sole_model_sigma(self, head_px: np.ndarray, sole_px: np.ndarray) -> np.ndarray:
+        """What moving the point under the head by SOLE_MODEL_SIGMA_M along the ground (away from
+        the camera) does to each height (metric method; zeros for the rule, which takes the
+        lowest point as it is)."""
+        head_px = np.asarray(head_px, float).reshape(-1, 2)
+        sole_px = np.asarray(sole_px, float).reshape(-1, 2)
+        if self.method != "metric" or not len(sole_px):
+            return np.zeros(len(sole_px))
+        ground = self.camera.ground_points(sole_px)[:, :2]
+        away = ground - self.camera.center[None, :2]
+        away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
+        moved = self.camera.project(np.c_[ground + SOLE_MODEL_SIGMA_M * away, np.zeros(len(ground))])
+        delta = np.abs(self.camera.heights(head_px, moved) - self.camera.heights(head_px, sole_px))
+        return np.nan_to_num(delta, nan=0.0)
 
     def calibration_sigma(self, head_px: np.ndarray, sole_px: np.ndarray, heights: np.ndarray) -> np.ndarray:
         """1-sigma calibration error of each height (the same error in every frame of a person).

@@ -364,7 +364,7 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     headings = _headings(tracker, keys, meter, fps)
     sole = meter.sole_under_head(lowest, headings, meter.measure(head, lowest)[0])
     heights, in_range, m_per_px = meter.measure(head, sole)
-    cal_sigma = meter.calibration_sigma(head, sole, heights)
+    cal_sigma = meter.systematic_sigma(head, sole, heights)  # calibration and sole model
     rows = []
     for k, c in enumerate(candidates):
         if keys[k] < 0:
