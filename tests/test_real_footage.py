@@ -26,6 +26,16 @@ TRUE_PEOPLE = 15
 # Static things in the view (x ranges of their columns; the tape runs across y 140-200)
 LAMP_POST_X = (418, 442)
 SIGN_BOX = (412, 200, 446, 245)
+STATIC_BOXES = np.array([(418, 20, 442, 395), SIGN_BOX, (458, 340, 525, 482)])  # lamp post, sign, tripod
+# Two people marked by eye on frames every 20th frame (their boxes): the woman in the light blue
+# hooded jacket walking from the right edge to the left one, and the man in the striped navy
+# jumper crossing the same way behind her
+MARKED = {
+    "light blue jacket": {120: (687, 216, 729, 306), 140: (512, 190, 555, 271), 160: (344, 172, 391, 246),
+                          180: (200, 160, 229, 231), 200: (80, 151, 111, 216)},
+    "striped jumper": {141: (661, 221, 726, 337), 159: (516, 220, 549, 307), 180: (362, 210, 398, 289),
+                       200: (214, 189, 261, 268)},
+}
 
 
 @pytest.fixture(scope="session")
@@ -54,9 +64,11 @@ def _rows(result, pid):
 
 @pytest.mark.slow
 def test_vtest_counts_a_plausible_number_of_people(vtest_run):
+    """Tracks broken where people gather or cross are joined again (by position, looks and
+    height): about one reported person per person (16 on 2026-12-15; 20 before looks joined them)."""
     measured = _measured(vtest_run)
-    assert 0.7 * TRUE_PEOPLE <= len(measured) <= 1.5 * TRUE_PEOPLE, [p["id"] for p in measured]
-    assert len(vtest_run["people"]) <= 2 * TRUE_PEOPLE
+    assert 0.7 * TRUE_PEOPLE <= len(measured) <= 1.3 * TRUE_PEOPLE, [p["id"] for p in measured]
+    assert len(vtest_run["people"]) <= 1.5 * TRUE_PEOPLE
 
 
 @pytest.mark.slow
@@ -69,16 +81,38 @@ def test_vtest_heights_are_plausible(vtest_run):
 
 @pytest.mark.slow
 def test_vtest_no_static_phantoms(vtest_run):
-    """Every reported person moves (the lamp post, the sign, the tripod, the cones and the tape
-    stay where they are), and none lives on the lamp post or the sign."""
+    """Every reported person moves or, standing (a man stands by the sign talking for frames
+    25-100), stands beside the static things (the lamp post, the sign, the tripod, the cones and
+    the tape stay where they are); none lives on the lamp post or the sign."""
+    from stature.tracker import overlap_ratio
+
     for p in vtest_run["people"]:
         boxes = np.array([r["box"] for r in _rows(vtest_run, p["id"])])
         centres = np.c_[(boxes[:, 0] + boxes[:, 2]) / 2, boxes[:, 3]]
         travel = np.linalg.norm(np.percentile(centres, 90, axis=0) - np.percentile(centres, 10, axis=0))
-        assert travel > 15, (p["id"], travel)
+        on_static = overlap_ratio(np.median(boxes, axis=0)[None], STATIC_BOXES).max()
+        assert travel > 15 or on_static < 0.5, (p["id"], travel, on_static)
         cx = np.median(centres[:, 0])
         on_post = LAMP_POST_X[0] <= cx <= LAMP_POST_X[1] and (boxes[:, 2] - boxes[:, 0]).max() < 25
         assert not on_post, p["id"]
+
+
+@pytest.mark.slow
+def test_vtest_marked_people_are_one_person_each(vtest_run):
+    """The two people marked by eye are each reported as one person (one id on all their marked
+    frames: the fragments of their tracks joined by their looks), two different ones."""
+    from stature.tracker import box_iou
+
+    reported = {p["id"] for p in vtest_run["people"]}
+    ids = {}
+    for who, marks in MARKED.items():
+        for frame, box in marks.items():
+            rows = [r for r in vtest_run["per_frame"] if r["frame"] == frame and r["id"] in reported]
+            iou = box_iou(np.array([box], float), np.array([r["box"] for r in rows]).reshape(-1, 4))[0]
+            assert len(rows) and iou.max() > 0.5, (who, frame)
+            ids.setdefault(who, set()).add(rows[int(np.argmax(iou))]["id"])
+    assert all(len(v) == 1 for v in ids.values()), ids
+    assert ids["light blue jacket"] != ids["striped jumper"]
 
 
 @pytest.mark.slow

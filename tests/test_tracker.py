@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from stature.tracker import UNMATCHED, Tracker, box_iou, overlap_ratio
+from stature.tracker import SPLIT_STRIKES, UNMATCHED, Tracker, box_iou, overlap_ratio
 
 
 def _person(x_m, y_m, height_px=None):
@@ -113,3 +113,127 @@ def test_fragments_of_one_walker_are_joined():
     assert [tr.id for tr in t.finish()] == [1, 2, 3]
     assert t.fragments(max_gap=15) == {2: 1}
     assert t.fragments(max_gap=5) == {}
+
+
+# ---------------------------------------------------------------------- appearance and fragments
+def _painted(top_bgr, legs_bgr, background=(128, 128, 128), size=(60, 120)):
+    """A frame with one person painted as two blocks (a top and trousers) on a plain background,
+    the person's box and foreground mask."""
+    w, h = size
+    frame = np.zeros((200, 200, 3), np.uint8)
+    frame[:] = background
+    box = np.array([70, 40, 70 + w, 40 + h], float)
+    mask = np.zeros((200, 200), np.uint8)
+    x0, y0 = 70 + w // 4, 40
+    frame[y0:y0 + h // 2, x0:x0 + w // 2] = top_bgr
+    frame[y0 + h // 2:y0 + h, x0:x0 + w // 2] = legs_bgr
+    mask[y0:y0 + h, x0:x0 + w // 2] = 255
+    return frame, box, mask
+
+
+RED, NAVY, BLACK, JEANS = (30, 30, 200), (90, 40, 30), (20, 20, 20), (140, 90, 60)
+
+
+def test_descriptors_tell_clothes_apart_whatever_the_background():
+    from stature.appearance import colourfulness, describe, distance
+
+    f1, box, m1 = _painted(RED, JEANS)
+    f2, _, m2 = _painted(RED, JEANS, background=(40, 160, 40))  # the same clothes on grass
+    f3, _, m3 = _painted(BLACK, JEANS)
+    a, a_grass, b = (describe(f, box, m)[0] for f, m in ((f1, m1), (f2, m2), (f3, m3)))
+    assert distance(a, a_grass) < 0.05  # the person's own pixels only
+    assert distance(a, b) > 0.45  # the tops differ entirely, the trousers not at all
+    assert colourfulness(a) > 0.9 and colourfulness(b) < 0.1
+    assert np.all(np.isnan(describe(f1, box, m1, usable=[False])))  # overlapping others: no descriptor
+
+
+def _look(top, legs=JEANS):
+    from stature.appearance import describe
+
+    frame, box, mask = _painted(top, legs)
+    return describe(frame, box, mask)[0]
+
+
+def _run_looks(tracker, frames):
+    """Like _run, each person given as (box, position, look)."""
+    for f, people in enumerate(frames):
+        if not people:
+            tracker.update(f, np.zeros((0, 4)), np.zeros((0, 2)), 0.6)
+            continue
+        boxes, pos, looks = zip(*people)
+        tracker.update(f, np.array(boxes), np.array(pos), 0.6, looks=np.array(looks))
+
+
+def test_a_long_occlusion_is_bridged_by_looks_not_by_someone_else():
+    """A walker in red lost for 6 s (longer than the gaps position alone may bridge), then two people
+    appear about where they would be: the one in red continues them, the one in black does not."""
+    red, black = _look(RED), _look(BLACK)
+    frames = [[(*_person(-2.0 + 0.05 * f, 6), red)] for f in range(20)] + [[] for _ in range(60)]
+    frames += [[(*_person(1.3 + 0.05 * f, 6), red), (*_person(1.3 + 0.05 * f, 8), black)] for f in range(20)]
+    t = Tracker(min_hits=2, max_gap=3)
+    _run_looks(t, frames)
+    assert [tr.id for tr in t.finish()] == [1, 2, 3]
+    red_later = next(tr.id for tr in t.ended if tr.first_frame == 80 and tr.start_pos[1] == 6)
+    assert t.fragments(max_gap=100, max_step=0.1, blind_gap=30, dark_gap=30) == {red_later: 1}
+
+
+def test_dark_clothes_and_unseen_people_are_joined_over_short_gaps_only():
+    black = _look(BLACK)
+    for look in (black, np.full_like(black, np.nan)):  # dark clothes; never seen apart from others
+        frames = [[(*_person(-2.0 + 0.05 * f, 6), look)] for f in range(20)] + [[] for _ in range(60)]
+        frames += [[(*_person(1.3 + 0.05 * f, 6), look)] for f in range(20)]
+        t = Tracker(min_hits=2, max_gap=3)
+        _run_looks(t, frames)
+        t.finish()
+        assert t.fragments(max_gap=100, max_step=0.1, blind_gap=30, dark_gap=30) == {}
+        assert t.fragments(max_gap=100, max_step=0.1, blind_gap=70, dark_gap=70) == {2: 1}
+
+
+def test_fragments_of_other_heights_are_not_joined():
+    frames = [[_person(-1.0 + 0.05 * f, 5)] for f in range(20)] + [[] for _ in range(10)] + \
+             [[_person(-1.0 + 0.05 * f, 5)] for f in range(30, 50)]
+    t = Tracker(min_hits=2, max_gap=3)
+    _run(t, frames)
+    t.finish()
+    assert t.fragments(max_gap=15, heights={1: 1.70, 2: 1.74}) == {2: 1}
+    assert t.fragments(max_gap=15, heights={1: 1.70, 2: 1.85}) == {}
+
+
+def test_a_track_that_goes_on_with_someone_else_is_split():
+    """Two people meet; the detector sees one of them afterwards, in the other's clothes: the track
+    is split after a few frames instead of mixing the two people."""
+    red, black = _look(RED, JEANS), _look(BLACK, BLACK)
+    frames = [[(*_person(-2.0 + 0.05 * f, 6), red if f < 30 else black)] for f in range(45)]
+    t = Tracker(min_hits=2, max_gap=5)
+    _run_looks(t, frames)
+    tracks = t.finish()
+    assert [tr.id for tr in tracks] == [1, 2]
+    assert 30 <= tracks[0].last_frame < 30 + SPLIT_STRIKES and tracks[1].first_frame == tracks[0].last_frame + 1
+
+
+def test_a_sole_that_jumps_inside_an_unmoved_box_keeps_the_track():
+    """Far away a pixel of the foot row is a lot of ground: a position a gate and a half off, with the
+    box where predicted, is still the same person."""
+    frames = [[_person(0.03 * f, 5)] for f in range(15)]
+    box, pos = _person(0.03 * 15, 5)
+    frames.append([(box, pos + np.array([0.0, 0.9]))])  # 1.5 gates of 0.6
+    frames += [[_person(0.03 * f, 5)] for f in range(16, 25)]
+    ids = _run(Tracker(min_hits=2, max_gap=5), frames)
+    assert {row[0] for row in ids[2:]} == {1}
+
+
+def test_joining_fragments_leaves_the_records_as_they_were():
+    """The result can be asked for twice (live summaries): joining copies the first record."""
+    from stature.result import FrameRow, PersonRecord, join_fragments
+
+    def record(first, n, height):
+        rec = PersonRecord()
+        for f in range(first, first + n):
+            rec.add(FrameRow(f, np.zeros(4), np.zeros(2), np.zeros(2), height, True, "", 0.01, 0.001))
+        return rec
+
+    people = {1: record(0, 10, 1.70), 2: record(20, 10, 1.72)}
+    for _ in range(2):
+        merged, tracks = join_fragments(people, {2: 1})
+        assert tracks == {1: [1, 2]} and len(merged[1].frames) == 20
+    assert len(people[1].frames) == 10 and people[1].last_frame == 9

@@ -27,6 +27,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .appearance import describe
 from .calibration import Calibration
 from .candidates import Candidate, detector_tiles, motion_blobs, start_detecting
 from .errors import UserError
@@ -34,7 +35,7 @@ from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import bootstrap_background, enlarge_boxes, make_motion, noise_variance
 from .result import FrameRow, Recorder, build_result, fragment_heights, join_fragments, summarise_people
 from .silhouette import locate_person
-from .tracker import Tracker, overlap_ratio, torso_colours
+from .tracker import Tracker, box_iou, overlap_ratio, torso_colours
 from .video import VideoSource
 
 
@@ -61,7 +62,9 @@ class MeasureOptions:
     min_hits: int = 3
     max_gap_s: float = 1.0
     min_seen_s: float = 1.0  # a track seen for less time is no person (flicker, a part of someone)
-    join_gap_s: float = 5.0  # a track starting this soon where an ended one was (heading) may continue it
+    join_gap_s: float = 12.0  # a track starting this soon where an ended one was (heading) may continue it ...
+    join_dark_gap_s: float = 8.0  # ... this soon where both wear dark or grey tops (looks tell little) ...
+    join_blind_gap_s: float = 3.0  # ... this soon where either was never seen apart from others
     join_walk_mps: float = 1.0  # ... this far per second of the gap off (a group, an occluder), if as tall
 
 
@@ -197,7 +200,9 @@ class HeightMeasurer:
         self.tracker.finish()
         max_step = opts.join_walk_mps / fps if self.meter.camera is not None else None  # ground metres
         joined = self.tracker.fragments(max_gap=round(opts.join_gap_s * fps), max_step=max_step,
-                                        heights=fragment_heights(self.recorder.people))
+                                        heights=fragment_heights(self.recorder.people),
+                                        blind_gap=round(opts.join_blind_gap_s * fps),
+                                        dark_gap=round(opts.join_dark_gap_s * fps))
         records, tracks = join_fragments(self.recorder.people, joined)
         people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score)
         # a track never measurable (always occluded, cut by the edge...) is no height to report:
@@ -258,7 +263,7 @@ class HeightMeasurer:
         with timer("silhouette"):
             candidates = _measure_silhouettes(normal, mask, background, candidates, self.meter, opts)
         with timer("tracker"):
-            rows = _track_and_record(normal, index, candidates, self.meter, self.tracker, self.recorder, self.fps)
+            rows = _track_and_record(normal, index, candidates, self.meter, self.tracker, self.recorder, self.fps, mask)
         if self._learns(index):
             protect = enlarge_boxes(np.array([c.box for c in candidates]).reshape(-1, 4), 0.2)
             if in_worker:  # before the next frame's subtraction, which is queued behind it
@@ -329,18 +334,33 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
         c.silhouette = s
         c.reason = "cut by edge" if s.touches_edge else ("not upright" if not s.upright else "")
         kept.append(c)
-    if len(kept) > 1:  # people whose regions overlap: their pixels may merge, use neither
+    if len(kept) > 1:  # people whose regions overlap: their pixels may merge, use neither ...
         regions = enlarge_boxes(np.array([c.silhouette.box for c in kept]), 0.05)
         overlap = overlap_ratio(regions, regions)
         np.fill_diagonal(overlap, 0)
-        for c, hit in zip(kept, overlap.max(axis=1) > 0):
-            if hit and not c.reason:
-                c.reason = "occluded"
+        boxes = np.array([c.box for c in kept])
+        for k, c in enumerate(kept):
+            hits = np.flatnonzero(overlap[k] > 0)
+            if len(hits) and not c.reason and not clear_in_front(c.silhouette, boxes[hits]):
+                c.reason = "occluded"  # ... unless one stands in front and beyond the other's reach
     return kept
 
 
+def clear_in_front(silhouette, others: np.ndarray, margin: float = 0.03) -> bool:
+    """Can the people in ``others`` (their detector boxes, xyxy) not spoil this silhouette's head
+    top and sole, although their pixels may merge with its? So when each stands behind it (box
+    bottom above its sole) and within its reach (box top below its head top), by ``margin`` of
+    its height: the head top is the highest pixel and the sole the lowest line, and theirs are
+    neither. Two walking one behind the other are both seen whole much of the time."""
+    if not len(others):
+        return True
+    others = np.asarray(others, float).reshape(-1, 4)
+    m = margin * silhouette.height_px
+    return bool(np.all(others[:, 1] > silhouette.head[1] + m) and np.all(others[:, 3] < silhouette.sole[1] - m))
+
+
 def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tracker, recorder: Recorder,
-                      fps: float) -> list:
+                      fps: float, mask=None) -> list:
     if not candidates:
         tracker.update(index, np.zeros((0, 4)), np.zeros((0, 2)), 1.0)
         recorder.forget(tracker.alive_keys())
@@ -349,9 +369,14 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     lowest = np.array([c.silhouette.sole for c in candidates])
     boxes = np.array([c.box for c in candidates])
     tight = np.array([c.silhouette.box for c in candidates])
-    for c, crowded in zip(candidates, tracker.crowded(index, boxes) | tracker.crowded(index, tight)):
+    crowding = tracker.crowded(index, boxes) | tracker.crowded(index, tight)
+    if crowding.any():
+        predicted = tracker.predicted_boxes(index, max_misses=tracker.max_gap)
+    for c, crowded in zip(candidates, crowding):
         if crowded and c.reason != "cut by edge":
-            c.reason = "occluded"  # two tracked people meet here: their pixels may merge
+            near = predicted[(overlap_ratio(c.box[None], predicted)[0] > 0.05) & (box_iou(c.box[None], predicted)[0] < 0.5)]
+            if c.reason or not clear_in_front(c.silhouette, near):
+                c.reason = "occluded"  # two tracked people meet here: their pixels may merge
     occluded = np.array([c.reason in ("occluded", "not upright") for c in candidates])
     # people overlapping (or pixels bent by a neighbour): each is tracked from its own detector box
     feet = np.where(occluded[:, None], np.c_[(boxes[:, 0] + boxes[:, 2]) / 2, boxes[:, 3]], lowest)
@@ -360,7 +385,9 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     # overlapping, cut or bent: rough, unless the detector is sure of a box shaped like one person
     # (people walking in pairs overlap all the time and must still be tracked)
     reliable = np.array([not c.reason or _one_confident_person(c) for c in candidates])
-    keys = tracker.update(index, boxes, positions, gates, reliable=reliable, features=torso_colours(frame, boxes))
+    looks = describe(frame, tight, mask, usable=[not c.reason for c in candidates])  # people standing apart
+    keys = tracker.update(index, boxes, positions, gates, reliable=reliable, features=torso_colours(frame, boxes),
+                          looks=looks)
     headings = _headings(tracker, keys, meter, fps)
     sole = meter.sole_under_head(lowest, headings, meter.measure(head, lowest)[0])
     heights, in_range, m_per_px = meter.measure(head, sole)

@@ -18,6 +18,7 @@ Reasons a person's frame is not used: ``cut by edge``, ``out of calibrated range
 
 from __future__ import annotations
 
+import copy
 import csv
 import os
 import tempfile
@@ -62,12 +63,18 @@ class PersonRecord:
     last_frame: int = -1
     not_used: dict = field(default_factory=dict)
     rows: "RowLog" = field(default_factory=lambda: RowLog())  # compact per-frame rows for RESULT.json
+    recent: list = field(default_factory=list)  # heights of the last frames that could be used (see check)
 
-    def check(self, row: FrameRow, tolerance_m: float = 0.08, warm_up: int = 5) -> None:
+    def check(self, row: FrameRow, tolerance_m: float = 0.08, warm_up: int = 5, window: int = 15) -> None:
         """A frame whose height is far from this person's recent heights is a failed measurement
-        (e.g. two people's pixels merged into one silhouette): not used."""
-        recent = self.heights[-15:]
-        if row.used and len(recent) >= warm_up and abs(row.height_m - float(np.median(recent))) > tolerance_m:
+        (e.g. two people's pixels merged into one silhouette): not used. "Recent" are the last
+        ``window`` frames that could be used, kept or not: a few bad frames first (a box that cut
+        the head off while the person came in) do not lock the person's good frames out."""
+        if not row.used:
+            return
+        self.recent.append(row.height_m)
+        del self.recent[:-window]
+        if len(self.recent) > warm_up and abs(row.height_m - float(np.median(self.recent))) > tolerance_m:
             row.used, row.reason = False, "implausible"
 
     def add(self, row: FrameRow) -> None:
@@ -221,7 +228,8 @@ def fragment_heights(people: dict[int, PersonRecord], min_used: int = 5) -> dict
 
 def join_fragments(people: dict[int, PersonRecord], joined: dict[int, int]) -> tuple[dict, dict]:
     """Records with later fragments folded into the first (``joined``: later id -> first id, see
-    :meth:`Tracker.fragments`); also returns each person's track ids."""
+    :meth:`Tracker.fragments`); also returns each person's track ids. ``people`` is left as it
+    was (a person's record that absorbs fragments is a copy)."""
     merged = {pid: rec for pid, rec in people.items() if pid not in joined}
     tracks = {pid: [pid] for pid in merged}
     for later, first in sorted(joined.items()):
@@ -229,6 +237,8 @@ def join_fragments(people: dict[int, PersonRecord], joined: dict[int, int]) -> t
             if set(people[later].frames) & set(merged[first].frames):
                 merged[later], tracks[later] = people[later], [later]  # both measured at once: two people
                 continue
+            if merged[first] is people.get(first):
+                merged[first] = copy.deepcopy(merged[first])
             merged[first].absorb(people[later])
             tracks[first].append(later)
     return merged, tracks

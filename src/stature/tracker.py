@@ -4,14 +4,19 @@ Each frame's person candidates come with a box and a position (ground-plane metr
 camera is known, else the sole pixel) and a gate (how far, in the same units, a person may be
 from where their track predicts). Tracks predict with constant velocity (an alpha-beta filter on
 position and box); detections are matched to tracks by the Hungarian method
-(``scipy.optimize.linear_sum_assignment``) on ``distance / gate + (1 - IoU)`` plus, when given, an
-appearance distance (the colour of the torso: it tells two people apart where they cross). A
-detection without a position (NaN) is matched by box overlap alone.
+(``scipy.optimize.linear_sum_assignment``) on ``distance / gate + (1 - IoU)`` plus, when given,
+appearance distances (the torso's mean colour, and the colour histograms of ``appearance``: they
+tell two people apart where they cross). A detection is within reach inside its gate, or up to
+BOX_MATCH_REACH gates off where its box overlaps the predicted one (far away a pixel of the foot
+row is a lot of ground). A detection without a position (NaN) is matched by box overlap alone. A
+track whose detections stop looking like it (SPLIT_STRIKES usable frames in a row) went on with
+someone else after a crowd: it is split, the rest is a new person.
 
 A new track is tentative until it has ``min_hits`` hits, and dies at its first miss while
 tentative (flicker never becomes a person). A confirmed track coasts on its prediction through
 ``max_gap`` missed frames (an occlusion), then ends. Public ids are given at confirmation:
-1, 2, 3, ... in order of confirmation.
+1, 2, 3, ... in order of confirmation. After the video, :meth:`Tracker.fragments` says which
+tracks continue which (one person lost in a group or behind something for longer).
 """
 
 from __future__ import annotations
@@ -21,9 +26,22 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from .appearance import Looks, colourfulness, distance, distances
+
 UNMATCHED = -1
-JOIN_GATE = 1.0  # fragments: the smallest gate (position units) between an end and a start
-MAX_JOIN_OVERLAP = 30  # frames a later fragment may start before the earlier one was last seen
+JOIN_GATE = 2.0  # fragments: the smallest gate (position units) between an end and a start
+MAX_JOIN_OVERLAP = 10  # frames a later fragment may start before the earlier one was last seen
+BOX_MATCH_IOU = 0.4  # a detection overlapping a track's predicted box this much ...
+BOX_MATCH_REACH = 2.0  # ... may be this many gates from its predicted position
+BOX_JOIN_GAP = 3  # fragments: a track starting within so many frames of an end ...
+BOX_JOIN_IOU = 0.3  # ... over the end's last box this much (IoU) is within reach
+MIN_LOOKS = 5  # usable frames a track needs before its look is trusted (matching, splitting)
+SPLIT_LOOK_DISTANCE = 0.5  # a detection further from a track's recent look (appearance.distance) ...
+SPLIT_STRIKES = 5  # ... on so many usable frames in a row is someone else: the track is split
+MAX_LOOK_DISTANCE = 0.35
+MAX_JOIN_COST = 2.0  # fragments: the most a join may cost (reach + look + height + gap, each 0-1)  # fragments: colour histograms further apart (appearance.distance) are other people
+UNSEEN_LOOK = 0.5  # fragments: the appearance cost of a track never seen apart from others
+COLOURED_TOP = 0.25  # fragments: a torso with this share of coloured pixels is told apart by its histogram
 _INFEASIBLE = 1e6
 
 
@@ -41,15 +59,21 @@ class Track:
     id: int = UNMATCHED  # public id, given at confirmation
     gate: float = 1.0
     start_pos: np.ndarray | None = None  # where it began (for joining fragments)
+    start_box: np.ndarray | None = None  # its first box
     feature: np.ndarray | None = None  # running mean appearance (e.g. the torso's colour)
+    looks: Looks = field(default_factory=Looks)  # colour histograms at its start and end (appearance.py)
+    look_strikes: int = 0  # usable frames in a row that look unlike the track's recent ones
 
     @property
     def confirmed(self) -> bool:
         return self.id != UNMATCHED
 
     def predict(self, frame: int) -> tuple[np.ndarray, np.ndarray]:
+        """Position and box expected in ``frame``: the box moves with its centre's velocity and
+        keeps its size (a size extrapolated over an occlusion degenerates)."""
         dt = frame - self.last_frame
-        return self.pos + self.vel * dt, self.box + self.box_vel * dt
+        shift = 0.5 * (self.box_vel[:2] + self.box_vel[2:])
+        return self.pos + self.vel * dt, self.box + np.tile(shift, 2) * dt
 
 
 class Tracker:
@@ -70,30 +94,41 @@ class Tracker:
 
     # ------------------------------------------------------------------ per frame
     def update(self, frame: int, boxes: np.ndarray, positions: np.ndarray, gates, reliable=None,
-               features=None) -> np.ndarray:
+               features=None, looks=None) -> np.ndarray:
         """Match this frame's detections; returns the track key of each detection (every
         detection gets one: a matched track or a new tentative one), ``UNMATCHED`` for suppressed
         duplicates. Use :meth:`public_id` to turn keys into reported ids. Detections not
         ``reliable`` (e.g. people overlapping: rough positions and boxes) are matched but do not
         move their track, which keeps to its prediction, and start none. ``features`` (N, k):
         appearance vectors, compared (Euclidean, in units of ``feature_scale``) with each track's
-        running mean."""
+        running mean. ``looks`` (N, appearance.SIZE): descriptors (NaN rows: not usable, e.g.
+        people overlapping) kept per track for joining its fragments (:meth:`fragments`)."""
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         positions = np.asarray(positions, float).reshape(-1, 2)
         gates = np.broadcast_to(np.asarray(gates, float), (len(boxes),))
         reliable = np.ones(len(boxes), bool) if reliable is None else np.asarray(reliable, bool)
         feats = None if features is None else np.asarray(features, float).reshape(len(boxes), -1)
         keys = np.full(len(boxes), UNMATCHED, dtype=int)
-        rows, cols = self._assign(frame, boxes, positions, gates, feats)
+        looks = None if looks is None else np.asarray(looks, float).reshape(len(boxes), -1)
+        rows, cols = self._assign(frame, boxes, positions, gates, feats, looks)
+        changed = []
         for r, c in zip(rows, cols):
             t = self.tracks[r]
-            if reliable[c] and self._same_size(t, boxes[c]) and self._plausible_step(t, frame, positions[c], gates[c]):
+            if looks is not None and reliable[c] and self._looks_changed(t, looks[c]):
+                changed.append((t, c))  # someone else now: the track switched people in a crowd
+                continue
+            if reliable[c] and self._same_size(t, boxes[c]) and self._plausible_step(t, frame, positions[c], gates[c], boxes[c]):
                 self._correct(t, frame, boxes[c], positions[c], gates[c])
                 if feats is not None:
                     t.feature = feats[c].copy() if t.feature is None else 0.9 * t.feature + 0.1 * feats[c]
+                if looks is not None and not t.look_strikes:  # (unlike its look: kept out of it)
+                    t.looks.add(looks[c])
             else:
                 self._coast_matched(t, frame)
             keys[c] = t.key
+        for t, c in changed:
+            keys[c] = self._split(t, frame, boxes[c], positions[c], gates[c],
+                                  None if feats is None else feats[c], looks[c]).key
         matched_boxes = boxes[cols] if len(cols) else np.zeros((0, 4))
         for c in np.setdiff1d(np.arange(len(boxes)), cols):
             if len(matched_boxes) and overlap_ratio(boxes[c:c + 1], matched_boxes).max() > self.duplicate_iou:
@@ -102,6 +137,8 @@ class Tracker:
                 continue  # no trustworthy position to start a person from
             t = self._start(frame, boxes[c], positions[c], gates[c])
             t.feature = None if feats is None else feats[c].copy()
+            if looks is not None:
+                t.looks.add(looks[c])
             keys[c] = t.key
             matched_boxes = np.vstack([matched_boxes, boxes[c]])
         self._age(frame, set(keys[keys != UNMATCHED].tolist()))
@@ -151,31 +188,46 @@ class Tracker:
         return sorted((t for t in self.ended if t.confirmed), key=lambda t: t.id)
 
     def fragments(self, max_gap: int, max_step: float | None = None, heights: dict | None = None,
-                  max_height_difference: float = 0.06) -> dict[int, int]:
+                  max_height_difference: float = 0.08, max_look_distance: float = MAX_LOOK_DISTANCE,
+                  blind_gap: int | None = None, dark_gap: int | None = None) -> dict[int, int]:
         """After :meth:`finish`: ``{id: earlier id}`` for confirmed tracks that continue an earlier
-        one (a person lost for longer than ``max_gap`` frames of the tracker, e.g. a long
-        occlusion or a group, or picked up afresh while their old track still coasted: up to
-        MAX_JOIN_OVERLAP frames of overlap): the later one starts within reach of where the earlier
-        one was (or was heading), looks alike and, where ``heights`` (``{id: metres}``) knows both,
-        is as tall. Reach: the earlier track's gate, widened per frame of the gap, or, with
-        ``max_step`` (position units a person covers per frame at most), what a walker covers in the
-        gap. Ends and starts are paired by one global assignment (Hungarian, least total distance
-        in reach units plus appearance distance); chains resolve to the first."""
+        one (a person lost for longer than the tracker's ``max_gap``, e.g. a long occlusion or a
+        group, or picked up afresh while their old track still coasted: up to MAX_JOIN_OVERLAP
+        frames of overlap), at most ``max_gap`` frames later. A continuation
+
+        - starts within reach of where the earlier one was (or was heading): the earlier track's
+          gate, widened per frame of the gap, or, with ``max_step`` (position units a person covers
+          per frame at most), what a walker covers in the gap;
+        - looks alike: the colour histograms of the earlier one's last usable frames and the later
+          one's first (appearance.py) are less than ``max_look_distance`` apart; where either was
+          never seen apart from others, the torso colours must agree and the gap be at most
+          ``blind_gap`` frames (default ``max_gap``);
+        - is as tall, where ``heights`` (``{id: metres}``) knows both: within
+          ``max_height_difference``.
+
+        Ends and starts are paired by one global assignment (Hungarian) on the sum of the squares
+        of the reach used and of the appearance and height differences (each a share of its
+        limit: one difference near its limit costs more than several small ones) plus the gap (a
+        share of ``max_gap``), at most MAX_JOIN_COST. Chains resolve to their first track, and a
+        link is dropped where the later track differs in height from the chain's median or in
+        look from the chain's last look (unmeasured or unseen fragments in between would
+        otherwise bridge two people)."""
         done = sorted((t for t in self.ended if t.confirmed), key=lambda t: t.first_frame)
         heights = heights or {}
+        blind_gap = max_gap if blind_gap is None else int(blind_gap)
+        dark_gap = max_gap if dark_gap is None else int(dark_gap)
         cost = np.full((len(done), len(done)), _INFEASIBLE)
         for i, a in enumerate(done):
             for j, b in enumerate(done):
                 gap = b.first_frame - a.last_frame
                 if gap < -MAX_JOIN_OVERLAP or gap > max_gap or b.first_frame <= a.first_frame:
                     continue
-                looks = 0.0
-                if a.feature is not None and b.feature is not None:
-                    looks = np.linalg.norm(a.feature - b.feature) / self.feature_scale / self.max_feature_distance
-                if looks > 1.0:
-                    continue  # looks like someone else
+                looks, seen = self._look_difference(a, b, max_look_distance)
+                if looks is None or gap > {"seen": max_gap, "dark": dark_gap, "unseen": blind_gap}[seen]:
+                    continue  # looks like someone else, or lost for too long to tell
                 ha, hb = heights.get(a.id), heights.get(b.id)
-                if ha is not None and hb is not None and abs(ha - hb) > max_height_difference:
+                tall = 0.0 if ha is None or hb is None else abs(ha - hb) / max_height_difference
+                if tall > 1.0:
                     continue  # someone of another height
                 # from where it was heading, or from where it was (a velocity spoilt by an occlusion)
                 miss = min(np.linalg.norm(a.pos + a.vel * gap - b.start_pos), np.linalg.norm(a.pos - b.start_pos))
@@ -183,27 +235,56 @@ class Tracker:
                 if max_step is not None:
                     reach = max(reach, JOIN_GATE + max_step * max(gap, 0))
                 d = float(miss) / reach
-                if d < 1.0:
-                    cost[i, j] = d + looks
+                if abs(gap) <= BOX_JOIN_GAP and b.start_box is not None:
+                    # or picked up where its box was: a sole's jump far away is metres of ground
+                    d = min(d, max(0.0, 1.0 - box_iou(a.box[None], b.start_box[None])[0, 0]) / (1.0 - BOX_JOIN_IOU))
+                total = d ** 2 + looks ** 2 + tall ** 2 + max(gap, 0) / max(max_gap, 1)
+                if d < 1.0 and total <= MAX_JOIN_COST:  # each within its limit, and not all near it
+                    cost[i, j] = total
         rows, cols = linear_sum_assignment(cost)
         later_of = {int(c): int(r) for r, c in zip(rows, cols) if cost[r, c] < _INFEASIBLE}
         joined: dict[int, int] = {}
-        chain_height = dict(heights)  # first id -> the first known height along its chain
+        chain_heights: dict[int, list[float]] = {}  # first id -> the known heights along its chain
+        chain_look: dict[int, np.ndarray] = {}  # first id -> the latest known look along its chain
         for j, b in enumerate(done):  # by first frame: an earlier track's own join is known
             if j not in later_of:
                 continue
             a = done[later_of[j]]
             first = joined.get(a.id, a.id)
-            hc, hb = chain_height.get(first), heights.get(b.id)
-            if hc is not None and hb is not None and abs(hc - hb) > max_height_difference:
-                continue  # unmeasured fragments between would bridge people of other heights
+            hs = chain_heights.setdefault(first, [heights[first]] if first in heights else [])
+            if a.looks.last is not None:
+                chain_look[first] = a.looks.last
+            hb, look_b = heights.get(b.id), b.looks.first
+            if hs and hb is not None and abs(float(np.median(hs)) - hb) > max_height_difference:
+                continue
+            if first in chain_look and look_b is not None and distance(chain_look[first], look_b) > max_look_distance:
+                continue
             joined[b.id] = first
-            if hc is None and hb is not None:
-                chain_height[first] = hb
+            if hb is not None:
+                hs.append(hb)
         return joined
 
+    def _look_difference(self, a: Track, b: Track, max_look_distance: float) -> tuple[float | None, str]:
+        """How unlike the end of ``a`` the start of ``b`` looks, as a share of the limit (None: over
+        it), and how well that is known: ``seen`` (colour histograms of both), ``dark`` (both wear
+        an uncoloured top, dark or grey like most people, which histograms tell apart poorly: at
+        least UNSEEN_LOOK) or ``unseen`` (either never seen apart from others: the torso colours
+        must agree; UNSEEN_LOOK)."""
+        end, start = a.looks.last, b.looks.first
+        if end is not None and start is not None:
+            d = distance(end, start) / max_look_distance
+            if d > 1.0:
+                return None, "seen"
+            if max(colourfulness(end), colourfulness(start)) >= COLOURED_TOP:
+                return d, "seen"
+            return max(d, UNSEEN_LOOK), "dark"
+        if a.feature is not None and b.feature is not None:
+            if np.linalg.norm(a.feature - b.feature) / self.feature_scale > self.max_feature_distance:
+                return None, "unseen"
+        return UNSEEN_LOOK, "unseen"
+
     # ------------------------------------------------------------------ internals
-    def _assign(self, frame, boxes, positions, gates, feats=None):
+    def _assign(self, frame, boxes, positions, gates, feats=None, looks=None):
         if not self.tracks or not len(boxes):
             return np.zeros(0, int), np.zeros(0, int)
         pred = [t.predict(frame) for t in self.tracks]
@@ -216,7 +297,10 @@ class Tracker:
         iou = box_iou(pred_box, boxes)
         no_pos = ~np.all(np.isfinite(positions), axis=1)
         cost = np.where(no_pos[None, :], 2.0 * (1.0 - iou), dist + (1.0 - iou))
-        feasible = np.where(no_pos[None, :], iou > 0.3, dist <= 1.0)
+        # within the gate, or the box where predicted and the position a little beyond (a sole
+        # that jumped: far away a pixel of the foot row is a lot of ground)
+        near = (dist <= 1.0) | ((iou >= BOX_MATCH_IOU) & (dist <= BOX_MATCH_REACH))
+        feasible = np.where(no_pos[None, :], iou > 0.3, near)
         if feats is not None:
             have = [k for k, t in enumerate(self.tracks) if t.feature is not None]
             if have:
@@ -224,6 +308,12 @@ class Tracker:
                 app = np.linalg.norm(tf[:, None, :] - feats[None, :, :], axis=2) / self.feature_scale
                 cost[have] += app
                 feasible[have] &= app <= self.max_feature_distance
+        if looks is not None:  # colour histograms, where both the track and the detection have them
+            have = [k for k, t in enumerate(self.tracks) if t.looks.count >= MIN_LOOKS]
+            if have:
+                d = distances(np.array([self.tracks[k].looks.last for k in have]), np.nan_to_num(looks, nan=0.0))
+                seen = np.all(np.isfinite(looks), axis=1)
+                cost[have] += np.where(seen[None, :], d, 0.0)
         cost = np.where(feasible, cost, _INFEASIBLE)
         rows, cols = linear_sum_assignment(cost)
         ok = cost[rows, cols] < _INFEASIBLE
@@ -258,13 +348,40 @@ class Tracker:
         h_track, h_box = t.box[3] - t.box[1], box[3] - box[1]
         return abs(h_box - h_track) <= tolerance * max(h_track, 1e-6)
 
-    def _plausible_step(self, t: Track, frame: int, pos: np.ndarray, gate: float) -> bool:
-        """Is the measured position within half a gate of the prediction? (A jump further, still
-        inside the gate, moves an established track only if it persists.)"""
+    def _plausible_step(self, t: Track, frame: int, pos: np.ndarray, gate: float, box=None) -> bool:
+        """Is the measured position within half a gate of the prediction, or the ``box`` where
+        the track expects it? (A jump further moves an established track only if it persists.)"""
         if t.hits < 2 * self.min_hits or not np.all(np.isfinite(pos)):
             return True
-        pred, _ = t.predict(frame)
+        pred, pred_box = t.predict(frame)
+        if box is not None and box_iou(pred_box[None], box[None])[0, 0] >= BOX_MATCH_IOU:
+            return True  # the box is where predicted: the position's jump is the sole's noise
         return float(np.linalg.norm(pos - pred)) <= 0.5 * max(gate, t.gate) or t.misses > 0
+
+    def _looks_changed(self, t: Track, descriptor: np.ndarray) -> bool:
+        """Does a detection matched to ``t`` look unlike the track's recent frames, for the
+        SPLIT_STRIKES-th usable frame in a row? (Counts the strikes.)"""
+        if t.looks.count < MIN_LOOKS or not np.all(np.isfinite(descriptor)):
+            return False
+        if distance(t.looks.last, descriptor) <= SPLIT_LOOK_DISTANCE:
+            t.look_strikes = 0
+            return False
+        t.look_strikes += 1
+        return t.look_strikes >= SPLIT_STRIKES
+
+    def _split(self, t: Track, frame: int, box, pos, gate, feature, descriptor) -> Track:
+        """End ``t`` (its person was lost in a crowd and it went on with someone else) and go on
+        with a new confirmed track from this detection."""
+        self.tracks.remove(t)
+        self.ended.append(t)
+        new = self._start(frame, box, pos, gate)
+        new.vel, new.box_vel, new.hits = t.vel.copy(), t.box_vel.copy(), max(t.hits, self.min_hits)
+        if not new.confirmed:
+            new.id = self._next_id
+            self._next_id += 1
+        new.feature = None if feature is None else np.asarray(feature, float).copy()
+        new.looks.add(descriptor)
+        return new
 
     def _coast_matched(self, t: Track, frame: int) -> None:
         """Matched to a detection that cannot be trusted: stay on the prediction, count a hit."""
@@ -274,7 +391,8 @@ class Tracker:
         t.misses = 0
 
     def _start(self, frame, box, pos, gate) -> Track:
-        t = Track(self._next_key, box.copy(), pos.copy(), frame, frame, gate=float(gate), start_pos=pos.copy())
+        t = Track(self._next_key, box.copy(), pos.copy(), frame, frame, gate=float(gate), start_pos=pos.copy(),
+                  start_box=box.copy())
         self._next_key += 1
         self.tracks.append(t)
         if self.min_hits <= 1:

@@ -1,0 +1,136 @@
+"""Real footage benchmark: ``measure`` (metric) on OpenCV's vtest.avi with our camera estimate
+(tests/data/vtest_camera.json), printing the people reported, how many have a height, the
+heights' min / median / max and a per-person table (id, frames used / seen, first and last
+frame, height, the track ids joined into them).
+
+    python bench/vtest.py                        # the whole video (~1-2 min)
+    python bench/vtest.py --frames 400           # the first 400 frames (as tests/test_real_footage.py)
+    python bench/vtest.py --save /tmp/vt.pkl     # also keep the run's tracks for --load
+    python bench/vtest.py --load /tmp/vt.pkl     # only the end of the run again (fragment joining)
+    python bench/vtest.py --load /tmp/vt.pkl --draw /tmp/vt --every 25   # annotated frames
+
+``--draw`` writes every ``--every``-th frame with each reported person's box and id to the
+folder (PNG), for checking by eye that each person is one person.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import os
+import pickle
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "src"))
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
+os.environ.setdefault("STATURE_CACHE", "/tmp/stc")
+
+from stature.calibration import Calibration  # noqa: E402
+from stature.camera import camera_from_dict  # noqa: E402
+from stature.pipeline import HeightMeasurer, MeasureOptions, bootstrap_samples  # noqa: E402
+from stature.result import RowLog  # noqa: E402
+from stature.video import VideoSource  # noqa: E402
+
+CAMERA_JSON = os.path.join(os.path.dirname(__file__), "..", "tests", "data", "vtest_camera.json")
+
+
+def run(video: str, n_frames: int | None) -> HeightMeasurer:
+    with open(CAMERA_JSON, encoding="utf-8") as f:
+        camera = camera_from_dict(json.load(f), expect_size=(768, 576))
+    source = VideoSource(video)
+    measurer = HeightMeasurer(Calibration(source.info.size, camera=camera), source.info.size, source.info.fps,
+                              MeasureOptions(method="metric"))
+    measurer.start(bootstrap_samples(source, measurer.opts))
+    frames = source.frames(quiet=True)
+    for _ in measurer.push_all(itertools.islice(frames, n_frames) if n_frames else frames):
+        pass
+    measurer.close(True)
+    return measurer
+
+
+def save(measurer: HeightMeasurer, path: str) -> None:
+    """The run's tracks and records (what ``result`` needs), without the detector and the models."""
+    measurer.detector = measurer.motion = measurer._worker = None
+    measurer.recorder._csv = None
+    with open(path, "wb") as f:
+        pickle.dump((measurer, RowLog._reasons), f)  # the reason texts are shared by the class
+
+
+def load(path: str) -> HeightMeasurer:
+    with open(path, "rb") as f:
+        measurer, reasons = pickle.load(f)
+    RowLog._reasons[:] = reasons
+    return measurer
+
+
+def report(result: dict) -> str:
+    people = result["people"] + result["unmeasured"]
+    heights = np.array([p["height_m"] for p in result["people"]])
+    lines = [f"{result['video']}: {result['frames']} frames",
+             f"people reported: {len(result['people'])} with a height"
+             + (f", {len(result['unmeasured'])} more never measurable" if result["unmeasured"] else ""),
+             ("heights: min {:.3f}  median {:.3f}  max {:.3f} m".format(heights.min(), np.median(heights), heights.max())
+              if len(heights) else "heights: none"),
+             f"{'id':>4} {'used':>5} {'seen':>5} {'first':>6} {'last':>6} {'height':>7}  tracks"]
+    for p in sorted(people, key=lambda p: p["first_frame"]):
+        h = f"{p['height_m']:.3f}" if p["height_m"] is not None else "-"
+        lines.append(f"{p['id']:>4} {p['frames']:>5} {p['frames_seen']:>5} {p['first_frame']:>6} {p['last_frame']:>6} "
+                     f"{h:>7}  {' '.join(map(str, p['track_ids']))}")
+    return "\n".join(lines)
+
+
+def draw(result: dict, video: str, folder: str, every: int) -> None:
+    import cv2
+
+    os.makedirs(folder, exist_ok=True)
+    rows: dict[int, list] = {}
+    for r in result["per_frame"]:
+        if r["frame"] % every == 0:
+            rows.setdefault(r["frame"], []).append(r)
+    palette = [tuple(int(c) for c in np.random.default_rng(k).integers(60, 256, 3)) for k in range(512)]
+    for index, frame in VideoSource(video).frames(quiet=True, stride=every):
+        for r in rows.get(index, []):
+            x0, y0, x1, y1 = (int(round(v)) for v in r["box"])
+            colour = palette[r["id"] % len(palette)]
+            cv2.rectangle(frame, (x0, y0), (x1, y1), colour, 1)
+            label = f"{r['id']}" + (f" {r['height_m']:.2f}" if r["height_m"] is not None else "")
+            cv2.putText(frame, label, (x0, max(10, y0 - 3)), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv2.LINE_AA)
+        cv2.putText(frame, f"frame {index}", (8, 570), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA)
+        cv2.imwrite(os.path.join(folder, f"{index:04d}.png"), frame)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--video", default=None, help="default: vtest.avi as fetched by tests/_real_media.py")
+    ap.add_argument("--frames", type=int, default=None, help="only the first so many frames")
+    ap.add_argument("--save", default=None, help="pickle the run here (for --load)")
+    ap.add_argument("--load", default=None, help="a run pickled by --save: only its end again")
+    ap.add_argument("--draw", default=None, help="folder for annotated frames")
+    ap.add_argument("--every", type=int, default=25, help="frames between annotated frames")
+    ap.add_argument("--json", default=None, help="also write the result here")
+    args = ap.parse_args(argv)
+    if args.video is None:
+        from _real_media import vtest_path
+
+        args.video = vtest_path()
+    if args.load:
+        measurer = load(args.load)
+    else:
+        measurer = run(args.video, args.frames)
+        if args.save:
+            save(measurer, args.save)
+    result = measurer.result("vtest.avi")
+    print(report(result))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(result, f)
+    if args.draw:
+        draw(result, args.video, args.draw, args.every)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
