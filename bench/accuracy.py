@@ -25,6 +25,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "src"))
 from stature import synth  # noqa: E402
 from stature.calibration import MarkerSpec, calibrate_video  # noqa: E402
 from stature.camera import Camera  # noqa: E402
+from stature.errors import UserError  # noqa: E402
 from stature.evaluation import score_result, summarize  # noqa: E402
 from stature.pipeline import MeasureOptions, measure_video  # noqa: E402
 
@@ -99,7 +100,11 @@ def main(argv=None) -> int:
     for scene in scenes:
         media = rendered(scene, args.cache)
         t0 = time.perf_counter()
-        cal = calibrate_video(media["calibration"], marker)
+        try:
+            cal = calibrate_video(media["calibration"], marker)
+        except UserError as err:  # a sweep the tool rightly refuses (the renderer's, not a person's fault)
+            print(f"{scene.name:34s} calibration refused: {err}")
+            continue
         t_cal = time.perf_counter() - t0
         truth = media["truth_data"]["people"]
         per_method, speed = {}, {}

@@ -16,7 +16,7 @@ from stature.errors import UserError
 from stature.evaluation import score_result
 from stature.heights import HeightMeter
 from stature.pipeline import MeasureOptions, measure_video
-from stature.result import CSV_COLUMNS
+from stature.result import CSV_COLUMNS, FrameRow, PersonRecord
 
 os.environ.setdefault("STATURE_CACHE", "/tmp/stc")
 
@@ -197,6 +197,37 @@ def test_sole_model_error_grows_with_the_view_from_above(camera_m, person_m, dis
     assert sigma == pytest.approx(0.05 * abs(camera_m - person_m) / distance_m, rel=0.05, abs=2e-4)
     both = meter.systematic_sigma(head[None], sole[None], np.array([person_m]))[0]
     assert both == pytest.approx(sigma)  # a camera given as known: no calibration error
+
+
+def test_a_few_bad_frames_first_do_not_lock_a_person_out():
+    """Frames far from the person's recent heights are failed measurements, but "recent" counts
+    the frames refused too: five bad frames first (a box that cut the head off) give way to the
+    good ones; a lone outlier later is still refused."""
+    rec = PersonRecord()
+
+    def row(frame, h):
+        r = FrameRow(frame, np.zeros(4), np.zeros(2), np.zeros(2), h, True, "", 0.01, 0.0)
+        rec.check(r)
+        rec.add(r)
+        return r
+
+    for f in range(6):
+        row(f, 1.60)
+    rows = [row(f, 1.92) for f in range(6, 40)]
+    assert sum(r.used for r in rows) >= 34 - 8
+    assert not row(40, 1.70).used and row(41, 1.92).used
+
+
+def test_one_in_front_and_beyond_the_others_reach_is_clear():
+    from stature.pipeline import clear_in_front
+    from stature.silhouette import Silhouette
+
+    front = Silhouette(np.array([100.0, 100.0]), np.array([100.0, 300.0]), np.array([70.0, 100, 130, 300]), 200.0,
+                       0.8, False, True)
+    behind = np.array([[110.0, 130, 160, 270]])  # smaller, feet higher up: farther away
+    beside = np.array([[110.0, 95, 170, 302]])  # as tall: head and feet where ours could be
+    assert clear_in_front(front, behind) and clear_in_front(front, np.zeros((0, 4)))
+    assert not clear_in_front(front, beside) and not clear_in_front(front, np.vstack([behind, beside]))
 
 
 def test_rule_meter_refuses_out_of_range_and_uses_the_frames_vertical():

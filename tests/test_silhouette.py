@@ -90,3 +90,15 @@ def test_lean_is_measured_along_the_body_axis():
     yy, xx = np.mgrid[0:120, 0:120]
     leaning = np.abs(xx - (20 + np.tan(np.radians(30)) * (119 - yy))) < 12
     assert abs(_tilt_deg(leaning) - 30) < 3 and _tilt_deg(leaning) > MAX_TILT_DEG
+
+
+def test_box_stopping_at_the_chin_still_finds_the_head_top():
+    """A detector box whose top is at the chin (a fifth of the person below the head top): the
+    person's pixels run out of the region's top, so it looks higher."""
+    rng = np.random.default_rng(4)
+    fig = render_figure(top=(80.3, 40.4), height=150, rng=rng)
+    mask, bg = _mask(fig, rng)
+    chin = fig.box.copy()
+    chin[1] = fig.box[1] + 0.2 * (fig.box[3] - fig.box[1])
+    s = locate_person(fig.image, mask, bg, chin, fig.up)
+    assert abs(_errors(fig, s)[0]) < 0.5 and abs(_errors(fig, s)[1]) < 0.5

@@ -35,7 +35,7 @@ from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import bootstrap_background, enlarge_boxes, make_motion, noise_variance
 from .result import FrameRow, Recorder, build_result, fragment_heights, join_fragments, summarise_people
 from .silhouette import locate_person
-from .tracker import Tracker, overlap_ratio, torso_colours
+from .tracker import Tracker, box_iou, overlap_ratio, torso_colours
 from .video import VideoSource
 
 
@@ -334,14 +334,29 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
         c.silhouette = s
         c.reason = "cut by edge" if s.touches_edge else ("not upright" if not s.upright else "")
         kept.append(c)
-    if len(kept) > 1:  # people whose regions overlap: their pixels may merge, use neither
+    if len(kept) > 1:  # people whose regions overlap: their pixels may merge, use neither ...
         regions = enlarge_boxes(np.array([c.silhouette.box for c in kept]), 0.05)
         overlap = overlap_ratio(regions, regions)
         np.fill_diagonal(overlap, 0)
-        for c, hit in zip(kept, overlap.max(axis=1) > 0):
-            if hit and not c.reason:
-                c.reason = "occluded"
+        boxes = np.array([c.box for c in kept])
+        for k, c in enumerate(kept):
+            hits = np.flatnonzero(overlap[k] > 0)
+            if len(hits) and not c.reason and not clear_in_front(c.silhouette, boxes[hits]):
+                c.reason = "occluded"  # ... unless one stands in front and beyond the other's reach
     return kept
+
+
+def clear_in_front(silhouette, others: np.ndarray, margin: float = 0.03) -> bool:
+    """Can the people in ``others`` (their detector boxes, xyxy) not spoil this silhouette's head
+    top and sole, although their pixels may merge with its? So when each stands behind it (box
+    bottom above its sole) and within its reach (box top below its head top), by ``margin`` of
+    its height: the head top is the highest pixel and the sole the lowest line, and theirs are
+    neither. Two walking one behind the other are both seen whole much of the time."""
+    if not len(others):
+        return True
+    others = np.asarray(others, float).reshape(-1, 4)
+    m = margin * silhouette.height_px
+    return bool(np.all(others[:, 1] > silhouette.head[1] + m) and np.all(others[:, 3] < silhouette.sole[1] - m))
 
 
 def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tracker, recorder: Recorder,
@@ -354,9 +369,14 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     lowest = np.array([c.silhouette.sole for c in candidates])
     boxes = np.array([c.box for c in candidates])
     tight = np.array([c.silhouette.box for c in candidates])
-    for c, crowded in zip(candidates, tracker.crowded(index, boxes) | tracker.crowded(index, tight)):
+    crowding = tracker.crowded(index, boxes) | tracker.crowded(index, tight)
+    if crowding.any():
+        predicted = tracker.predicted_boxes(index, max_misses=tracker.max_gap)
+    for c, crowded in zip(candidates, crowding):
         if crowded and c.reason != "cut by edge":
-            c.reason = "occluded"  # two tracked people meet here: their pixels may merge
+            near = predicted[(overlap_ratio(c.box[None], predicted)[0] > 0.05) & (box_iou(c.box[None], predicted)[0] < 0.5)]
+            if c.reason or not clear_in_front(c.silhouette, near):
+                c.reason = "occluded"  # two tracked people meet here: their pixels may merge
     occluded = np.array([c.reason in ("occluded", "not upright") for c in candidates])
     # people overlapping (or pixels bent by a neighbour): each is tracked from its own detector box
     feet = np.where(occluded[:, None], np.c_[(boxes[:, 0] + boxes[:, 2]) / 2, boxes[:, 3]], lowest)

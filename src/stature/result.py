@@ -63,12 +63,18 @@ class PersonRecord:
     last_frame: int = -1
     not_used: dict = field(default_factory=dict)
     rows: "RowLog" = field(default_factory=lambda: RowLog())  # compact per-frame rows for RESULT.json
+    recent: list = field(default_factory=list)  # heights of the last frames that could be used (see check)
 
-    def check(self, row: FrameRow, tolerance_m: float = 0.08, warm_up: int = 5) -> None:
+    def check(self, row: FrameRow, tolerance_m: float = 0.08, warm_up: int = 5, window: int = 15) -> None:
         """A frame whose height is far from this person's recent heights is a failed measurement
-        (e.g. two people's pixels merged into one silhouette): not used."""
-        recent = self.heights[-15:]
-        if row.used and len(recent) >= warm_up and abs(row.height_m - float(np.median(recent))) > tolerance_m:
+        (e.g. two people's pixels merged into one silhouette): not used. "Recent" are the last
+        ``window`` frames that could be used, kept or not: a few bad frames first (a box that cut
+        the head off while the person came in) do not lock the person's good frames out."""
+        if not row.used:
+            return
+        self.recent.append(row.height_m)
+        del self.recent[:-window]
+        if len(self.recent) > warm_up and abs(row.height_m - float(np.median(self.recent))) > tolerance_m:
             row.used, row.reason = False, "implausible"
 
     def add(self, row: FrameRow) -> None:

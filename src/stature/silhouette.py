@@ -83,15 +83,19 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
     bw, bh = box[2] - box[0], box[3] - box[1]
     if bw < 2 or bh < 4:
         return None
-    region = _upright_region(box, np.asarray(up, float), (w_img, h_img))
-    m = region.warp(mask, nearest=True)
-    img = region.warp(frame)
-    bg = region.warp(background) if background is not None else None
-    inside = region.warp(np.full((h_img, w_img), 255, np.uint8), nearest=True) > 0
-    core_box = _box_in_upright(region, box, CORE_INSET)
-    person = _person_pixels(m, img, bg, core_box, _box_in_upright(region, box))
-    if person is None:
-        return None
+    for _ in range(2):  # a box that stops at the chin: the person's pixels run out of the region's top
+        region = _upright_region(box, np.asarray(up, float), (w_img, h_img))
+        m = region.warp(mask, nearest=True)
+        img = region.warp(frame)
+        bg = region.warp(background) if background is not None else None
+        inside = region.warp(np.full((h_img, w_img), 255, np.uint8), nearest=True) > 0
+        core_box = _box_in_upright(region, box, CORE_INSET)
+        person = _person_pixels(m, img, bg, core_box, _box_in_upright(region, box))
+        if person is None:
+            return None
+        if not (person[0] & inside[0]).any():
+            break
+        box = box - np.array([0.0, HEAD_ROOM * bh, 0.0, 0.0])
     rows = np.flatnonzero(person.any(axis=1))
     cols = np.flatnonzero(person.any(axis=0))
     top_x, top_y = _top_edge(person, img, bg)
@@ -145,6 +149,7 @@ def _box_in_upright(region: _Upright, box: np.ndarray, inset=(0.0, 0.0, 0.0, 0.0
 
 
 CORE_INSET = (0.3, 0.1, 0.3, 0.2)  # the detector box's central part: surely the person if anywhere
+HEAD_ROOM = 0.25  # how much higher (of the box's height) to look when the person runs out of the region's top
 
 
 # ---------------------------------------------------------------------- person pixels
