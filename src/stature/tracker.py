@@ -363,7 +363,7 @@ class Tracker:
         SPLIT_STRIKES-th usable frame in a row? (Counts the strikes.)"""
         if t.looks.count < MIN_LOOKS or not np.all(np.isfinite(descriptor)):
             return False
-        if distance(t.looks.last, descriptor) <= SPLIT_LOOK_DISTANCE:
+        if max(distance(t.looks.last, descriptor), distance(t.looks.first, descriptor)) <= SPLIT_LOOK_DISTANCE:
             t.look_strikes = 0
             return False
         t.look_strikes += 1
