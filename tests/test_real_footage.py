@@ -65,7 +65,7 @@ def _rows(result, pid):
 @pytest.mark.slow
 def test_vtest_counts_a_plausible_number_of_people(vtest_run):
     """Tracks broken where people gather or cross are joined again (by position, looks and
-    height): about one reported person per person (16 on 2026-12-15; 20 before looks joined them)."""
+    height): about one reported person per person (15 on 2026-12-15; 20 before looks joined them)."""
     measured = _measured(vtest_run)
     assert 0.7 * TRUE_PEOPLE <= len(measured) <= 1.3 * TRUE_PEOPLE, [p["id"] for p in measured]
     assert len(vtest_run["people"]) <= 1.5 * TRUE_PEOPLE
