@@ -36,10 +36,10 @@ BOX_MATCH_REACH = 2.0  # ... may be this many gates from its predicted position
 BOX_JOIN_GAP = 3  # fragments: a track starting within so many frames of an end ...
 BOX_JOIN_IOU = 0.3  # ... over the end's last box this much (IoU) is within reach
 MIN_LOOKS = 5  # usable frames a track needs before its look is trusted (matching, splitting)
-SPLIT_LOOK_DISTANCE = 0.5  # a detection further from a track's recent look (appearance.distance) ...
+SPLIT_LOOK_DISTANCE = 0.5  # a detection further from a track's recent or first look (appearance.distance) ...
 SPLIT_STRIKES = 5  # ... on so many usable frames in a row is someone else: the track is split
-MAX_LOOK_DISTANCE = 0.35
-MAX_JOIN_COST = 2.0  # fragments: the most a join may cost (reach + look + height + gap, each 0-1)  # fragments: colour histograms further apart (appearance.distance) are other people
+MAX_LOOK_DISTANCE = 0.35  # fragments: colour histograms further apart (appearance.distance) are other people
+MAX_JOIN_COST = 2.0  # fragments: the most a join may cost (squared reach, look, height shares + gap share)
 UNSEEN_LOOK = 0.5  # fragments: the appearance cost of a track never seen apart from others
 COLOURED_TOP = 0.25  # fragments: a torso with this share of coloured pixels is told apart by its histogram
 _INFEASIBLE = 1e6
@@ -199,9 +199,10 @@ class Tracker:
           gate, widened per frame of the gap, or, with ``max_step`` (position units a person covers
           per frame at most), what a walker covers in the gap;
         - looks alike: the colour histograms of the earlier one's last usable frames and the later
-          one's first (appearance.py) are less than ``max_look_distance`` apart; where either was
-          never seen apart from others, the torso colours must agree and the gap be at most
-          ``blind_gap`` frames (default ``max_gap``);
+          one's first (appearance.py) are less than ``max_look_distance`` apart; where both wear
+          dark or grey tops (histograms tell those apart poorly) the gap must be at most
+          ``dark_gap`` frames, and where either was never seen apart from others, the torso
+          colours must agree and the gap be at most ``blind_gap`` frames (defaults ``max_gap``);
         - is as tall, where ``heights`` (``{id: metres}``) knows both: within
           ``max_height_difference``.
 
