@@ -32,28 +32,25 @@ def describe(frame: np.ndarray, boxes: np.ndarray, mask: np.ndarray | None = Non
     not ``usable`` (people overlapping others) and of parts with too few pixels are NaN."""
     boxes = np.asarray(boxes, float).reshape(-1, 4)
     out = np.full((len(boxes), SIZE), np.nan)
-    h_img, w_img = frame.shape[:2]
-    for k, (x0, y0, x1, y1) in enumerate(boxes):
-        if usable is not None and not usable[k]:
-            continue
-        side = 0.5 * (1 - CENTRE) * (x1 - x0)
-        a, b = int(max(0, round(x0 + side))), int(min(w_img, round(x1 - side)))
-        if b - a < 2:
-            continue
-        for p, (top, bottom) in enumerate(PARTS):
-            c = int(max(0, round(y0 + top * (y1 - y0))))
-            d = int(min(h_img, round(y0 + bottom * (y1 - y0))))
-            if d - c < 2:
-                break
-            keep = None if mask is None else mask[c:d, a:b] > 0
-            hist = colour_histogram(frame[c:d, a:b], keep)
-            if hist is None:
-                break
-            out[k, p * BINS:(p + 1) * BINS] = hist
-        else:
-            continue
-        out[k] = np.nan
+    for k, box in enumerate(boxes):
+        if usable is None or usable[k]:
+            parts = [_part_histogram(frame, mask, box, top, bottom) for top, bottom in PARTS]
+            if all(h is not None for h in parts):
+                out[k] = np.concatenate(parts)
     return out
+
+
+def _part_histogram(frame, mask, box, top: float, bottom: float) -> np.ndarray | None:
+    """The histogram of the person's pixels in the central columns of a band of their box
+    (``top``-``bottom``: fractions of its height from its top); None with too few pixels."""
+    h_img, w_img = frame.shape[:2]
+    x0, y0, x1, y1 = box
+    side = 0.5 * (1 - CENTRE) * (x1 - x0)
+    a, b = int(max(0, round(x0 + side))), int(min(w_img, round(x1 - side)))
+    c, d = int(max(0, round(y0 + top * (y1 - y0)))), int(min(h_img, round(y0 + bottom * (y1 - y0))))
+    if b - a < 2 or d - c < 2:
+        return None
+    return colour_histogram(frame[c:d, a:b], None if mask is None else mask[c:d, a:b] > 0)
 
 
 def colour_histogram(patch_bgr: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray | None:
