@@ -153,3 +153,25 @@ def test_a_person_who_never_moves_is_painted_out_head_and_all():
     err = np.abs(out - bg).max(axis=2)
     assert np.median(err[head]) < 12  # the wall again, not the face
     assert np.median(err[62:140, 82:118]) < 25  # nor the shirt
+
+
+def test_a_still_person_missed_in_some_samples_is_left_out_of_all():
+    """The detector finds a person who never moves in only some of the background's samples:
+    their box is left out of every sample (else the median keeps them); a walker's boxes stay
+    where they were found."""
+    from stature.pipeline import still_boxes_everywhere
+
+    bg, frame = _scene(6, noise=1.0)
+    frames, boxes = [], []
+    for i in range(8):
+        f = frame(person_at=(10, 10))  # still, found in samples 0, 3 and 6 only
+        x = 40 + 3 * i
+        f[30:50, x:x + 8] = (200, 200, 60)  # a walker, found in every sample
+        frames.append(f)
+        boxes.append(np.array([[8.0, 8, 20, 32], [x - 1, 29, x + 9, 51]])[[0, 1] if i % 3 == 0 else [1]])
+    out = still_boxes_everywhere(frames, boxes)
+    assert all(len(b) == 2 for b in out)  # the still box added where it was missed, once
+    assert all(np.allclose(b[-1 if i % 3 else 0], [8, 8, 20, 32]) for i, b in enumerate(out))
+    assert np.abs(bootstrap_background(frames, boxes)[10:30, 10:18].astype(int) - bg[10:30, 10:18]).max() > 50
+    clean = bootstrap_background(frames, out)[10:30, 10:18].astype(int)
+    assert np.median(np.abs(clean - bg[10:30, 10:18])) < 10

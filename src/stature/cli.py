@@ -81,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="paper-like configuration: detector on every full frame, background subtraction at full size")
     m.add_argument("--motion-scale", type=_positive_float, default=None,
                    help="background subtraction on frames shrunk to this share (0.5: half size, 1: full size; "
-                        "default: half for frames wider than 600 px)")
+                        "default: half for frames wider than 960 px)")
     m.add_argument("--annotated", default=None, help="write an annotated video (boxes, ids, heights) here")
     m.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
 

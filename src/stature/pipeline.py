@@ -143,19 +143,16 @@ class HeightMeasurer:
         if not self.motion.has_mask:
             return
         with self.timer("bootstrap"):
-            submit = getattr(self.detector, "submit", None)
             frames, found, boxes = [], [], []
-            for frame in samples:
+            for frame in samples:  # people found as in the measuring (tiles for wide frames)
                 frames.append(frame)
-                found.append(submit(frame) if submit else self.detector(frame))
+                found.append(start_detecting(self.detector, frame))
                 if len(found) > 1:  # at most two in flight
                     boxes.append(_boxes_of(found.pop(0)))
             boxes += [_boxes_of(f) for f in found]
-            if detector_tiles(self.size) > 1 and hasattr(self.detector, "release"):
-                self.detector.release(self.size)  # whole frames only here: tiles from now on
             if not frames:
                 return
-            background = bootstrap_background(frames, boxes)
+            background = bootstrap_background(frames, still_boxes_everywhere(frames, boxes))
             self.motion.seed(background, noise_variance(frames, background, boxes))
 
     def update(self, index: int, frame: np.ndarray) -> list:
@@ -279,7 +276,7 @@ class HeightMeasurer:
 
 
 # ---------------------------------------------------------------------- stages
-MOTION_FULL_WIDTH = 600  # wider frames get their background subtraction at half size by default
+MOTION_FULL_WIDTH = 960  # wider frames get their background subtraction at half size by default
 
 
 def motion_scale(size, opts: MeasureOptions) -> float:
@@ -300,9 +297,36 @@ def bootstrap_samples(source: VideoSource, opts: MeasureOptions):
         yield frame
 
 
-def _boxes_of(detections) -> np.ndarray:
-    """xyxy boxes of Detections, or of a detection in flight (detector.PendingDetections)."""
-    return (detections.result() if hasattr(detections, "result") else detections).xyxy
+def _boxes_of(candidates) -> np.ndarray:
+    """xyxy boxes of a detection started by :func:`start_detecting`."""
+    return np.array([c.box for c in candidates()], float).reshape(-1, 4)
+
+
+def still_boxes_everywhere(frames, boxes, max_change: float = 6.0) -> list[np.ndarray]:
+    """Each sample's boxes plus those of the other samples whose pixels never change (a person who
+    does not move, missed by the detector in some samples, must still be left out of every
+    sample: else the median keeps them in the background). ``max_change``: mean absolute
+    difference (grey levels) of a box's pixels from their median over the samples."""
+    boxes = [np.asarray(b, float).reshape(-1, 4) for b in boxes]
+    if len(frames) < 2 or not any(len(b) for b in boxes):
+        return boxes
+    h, w = frames[0].shape[:2]
+    still = []
+    for b in np.vstack([b for b in boxes if len(b)]):
+        x0, y0, x1, y1 = (int(round(v)) for v in (max(0, b[0]), max(0, b[1]), min(w, b[2]), min(h, b[3])))
+        if x1 - x0 < 2 or y1 - y0 < 2 or (still and box_iou(b[None], np.array(still))[0].max() > 0.5):
+            continue
+        crops = np.stack([f[y0:y1:2, x0:x1:2] for f in frames]).astype(np.float32)
+        if np.abs(crops - np.median(crops, axis=0)).mean(axis=(1, 2, 3)).max() <= max_change:
+            still.append(b)
+    if not still:
+        return boxes
+    still = np.array(still)
+    out = []
+    for b in boxes:
+        missing = still if not len(b) else still[box_iou(still, b).max(axis=1) <= 0.5]
+        out.append(np.vstack([b, missing]))
+    return out
 
 
 def bootstrap_plan(fps: float, frame_count: int, opts: MeasureOptions) -> tuple[int, int]:
@@ -327,7 +351,7 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
     kept = []
     for c in candidates:
         up = meter.up([(c.box[0] + c.box[2]) / 2, c.box[3]])
-        s = locate_person(frame, mask, background, c.box, up)
+        s = locate_person(frame, mask, background, c.box, up, coarse_mask=motion_scale(frame.shape[1::-1], opts) < 1)
         need = opts.min_foreground_confident if c.score >= opts.confident_score else opts.min_foreground
         if s is None or (mask is not None and s.foreground < need):
             continue
@@ -346,17 +370,19 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
     return kept
 
 
-def clear_in_front(silhouette, others: np.ndarray, margin: float = 0.03) -> bool:
-    """Can the people in ``others`` (their detector boxes, xyxy) not spoil this silhouette's head
-    top and sole, although their pixels may merge with its? So when each stands behind it (box
-    bottom above its sole) and within its reach (box top below its head top), by ``margin`` of
-    its height: the head top is the highest pixel and the sole the lowest line, and theirs are
-    neither. Two walking one behind the other are both seen whole much of the time."""
+def clear_in_front(silhouette, others: np.ndarray, head_margin: float = 0.03, behind: float = 0.1) -> bool:
+    """Can the people in ``others`` (their boxes, xyxy) not spoil this silhouette's head top and
+    sole, although their pixels may merge with its? So when each stands well behind it (box
+    bottom ``behind`` of its height above its sole: not a pair walking side by side) and within
+    its reach (box top ``head_margin`` below its head top): the head top is the highest pixel and
+    the sole the lowest line, and theirs are neither. Two walking one behind the other are both
+    seen whole much of the time."""
     if not len(others):
         return True
     others = np.asarray(others, float).reshape(-1, 4)
-    m = margin * silhouette.height_px
-    return bool(np.all(others[:, 1] > silhouette.head[1] + m) and np.all(others[:, 3] < silhouette.sole[1] - m))
+    h = silhouette.height_px
+    return bool(np.all(others[:, 1] > silhouette.head[1] + head_margin * h)
+                and np.all(others[:, 3] < silhouette.sole[1] - behind * h))
 
 
 def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tracker, recorder: Recorder,
@@ -369,14 +395,9 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     lowest = np.array([c.silhouette.sole for c in candidates])
     boxes = np.array([c.box for c in candidates])
     tight = np.array([c.silhouette.box for c in candidates])
-    crowding = tracker.crowded(index, boxes) | tracker.crowded(index, tight)
-    if crowding.any():
-        predicted = tracker.predicted_boxes(index, max_misses=tracker.max_gap)
-    for c, crowded in zip(candidates, crowding):
+    for c, crowded in zip(candidates, tracker.crowded(index, boxes) | tracker.crowded(index, tight)):
         if crowded and c.reason != "cut by edge":
-            near = predicted[(overlap_ratio(c.box[None], predicted)[0] > 0.05) & (box_iou(c.box[None], predicted)[0] < 0.5)]
-            if c.reason or not clear_in_front(c.silhouette, near):
-                c.reason = "occluded"  # two tracked people meet here: their pixels may merge
+            c.reason = "occluded"  # two tracked people meet here: their pixels may merge
     occluded = np.array([c.reason in ("occluded", "not upright") for c in candidates])
     # people overlapping (or pixels bent by a neighbour): each is tracked from its own detector box
     feet = np.where(occluded[:, None], np.c_[(boxes[:, 0] + boxes[:, 2]) / 2, boxes[:, 3]], lowest)

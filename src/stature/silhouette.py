@@ -41,6 +41,7 @@ _OPEN_KERNEL = np.ones((3, 3), np.uint8)
 # foreground thinner than this (pixels, vertically) is no body part: a fluttering tape or wire, a
 # line of compression residue; left in, it joins a person to the things it runs through
 _THIN_KERNEL = np.ones((5, 1), np.uint8)
+OUTLINE_DISTANCE = 16.0  # colour distance (grey levels, RGB) from the background that is foreground
 GROUND_SHADOW_DARKEST = 0.45  # a cast shadow keeps at least this share of the ground's brightness (darker: shoes)
 
 
@@ -73,9 +74,11 @@ class _Upright:
 
 
 def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.ndarray | None,
-                  box, up=(0.0, -1.0)) -> Silhouette | None:
+                  box, up=(0.0, -1.0), coarse_mask: bool = False) -> Silhouette | None:
     """The person's head top and sole near the detector ``box``; None when no person pixels are
-    there (no foreground: a detection of something static, or a false one)."""
+    there (no foreground: a detection of something static, or a false one). ``coarse_mask``: the
+    mask was made on shrunk frames and grown back (blocks of pixels); its outline is then redrawn
+    to the pixel from the colour difference to the background (:func:`_sharpen_outline`)."""
     box = np.asarray(box, float)
     h_img, w_img = frame.shape[:2]
     if mask is None:
@@ -88,6 +91,8 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
         m = region.warp(mask, nearest=True)
         img = region.warp(frame)
         bg = region.warp(background) if background is not None else None
+        if coarse_mask and bg is not None:
+            m = _sharpen_outline(m, img, bg)
         inside = region.warp(np.full((h_img, w_img), 255, np.uint8), nearest=True) > 0
         core_box = _box_in_upright(region, box, CORE_INSET)
         person = _person_pixels(m, img, bg, core_box, _box_in_upright(region, box))
@@ -153,6 +158,24 @@ HEAD_ROOM = 0.25  # how much higher (of the box's height) to look when the perso
 
 
 # ---------------------------------------------------------------------- person pixels
+def _sharpen_outline(m: np.ndarray, img: np.ndarray, bg: np.ndarray) -> np.ndarray:
+    """A coarse foreground mask with its outline redrawn to the pixel: within two pixels of the
+    outline a pixel is foreground when its colour is farther than OUTLINE_DISTANCE from the
+    background's (MOG2's own test at its smallest variance); deeper inside it stays foreground,
+    farther out background. The sub-pixel edges (:func:`_column_edges`) need the first person
+    pixel of each column to be the boundary pixel, as a full-size mask gives it."""
+    fg = (m == FOREGROUND).astype(np.uint8)
+    k = np.ones((5, 5), np.uint8)
+    inner, outer = cv2.erode(fg, k).astype(bool), cv2.dilate(fg, k).astype(bool)
+    d = img.astype(np.int16) - bg.astype(np.int16)
+    far = np.einsum("ijk,ijk->ij", d, d, dtype=np.int32) > OUTLINE_DISTANCE ** 2
+    out = m.copy()
+    band = outer & ~inner
+    out[band & far & (m != SHADOW)] = FOREGROUND
+    out[band & ~far & (m == FOREGROUND)] = 0
+    return out
+
+
 def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, box) -> np.ndarray | None:
     fg = cv2.morphologyEx((m == FOREGROUND).astype(np.uint8), cv2.MORPH_OPEN, _THIN_KERNEL).astype(bool)
     shadow = m == SHADOW
