@@ -31,7 +31,9 @@ import numpy as np
 from .motion import FOREGROUND, SHADOW, shadow_like
 
 UPPER_FRACTION = 0.7  # shadow labels count as person above this fraction of the height from the sole
-EDGE_MARGIN_PX = 2.0  # a person whose pixels come this close to the frame's edge is cut by it
+EDGE_MARGIN_PX = 2.0  # a person whose pixels come this close to the frame's edge is cut by it ...
+EDGE_MARGIN_FRAC = 0.008  # ... or this share of the frame's height (coding blurs the last rows: feet cut
+# by the bottom edge left 3 px of ground showing at 720p, and read 1.56 m for 1.81 m)
 MAX_TILT_DEG = 20.0  # of the upper body's axis (a walker's legs are never upright)
 MIN_ASPECT = 1.2  # height / width of an upright person (a walker's stride is wide)
 HEAD_FRACTION = 0.15  # the top part of the silhouette that is cleaned of specks and spurs ...
@@ -111,7 +113,8 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
     corners = region.to_image(np.array([[cols[0] - 0.5, rows[0] - 0.5], [cols[-1] + 0.5, rows[0] - 0.5],
                                         [cols[0] - 0.5, rows[-1] + 0.5], [cols[-1] + 0.5, rows[-1] + 0.5]]))
     tight = np.r_[corners.min(axis=0), corners.max(axis=0)]
-    touches = _touches_edge(person, inside) or _box_at_edge(box, (w_img, h_img))
+    margin = max(EDGE_MARGIN_PX, EDGE_MARGIN_FRAC * h_img)
+    touches = _touches_edge(person, inside, margin) or _box_at_edge(box, (w_img, h_img), margin)
     height_px = float(bottom - top_y)
     width_px = float(cols[-1] - cols[0] + 1)
     upright = height_px / max(width_px, 1.0) >= MIN_ASPECT and _tilt_deg(person[:int(top_y + height_px / 2)]) <= MAX_TILT_DEG
@@ -345,20 +348,19 @@ def _smooth3(v: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- checks
-def _touches_edge(person: np.ndarray, inside: np.ndarray) -> bool:
-    """Does the person reach the frame's border (pixels next to outside-the-frame pixels)?"""
+def _touches_edge(person: np.ndarray, inside: np.ndarray, margin: float = EDGE_MARGIN_PX) -> bool:
+    """Does the person reach the frame's border (pixels within ``margin`` of outside-the-frame pixels)?"""
     outside = ~inside
     if not outside.any():
         return False
-    k = int(np.ceil(EDGE_MARGIN_PX)) * 2 + 1
+    k = int(np.ceil(margin)) * 2 + 1
     near = cv2.dilate(outside.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
     return bool((person & near).any())
 
 
-def _box_at_edge(box: np.ndarray, size) -> bool:
+def _box_at_edge(box: np.ndarray, size, margin: float = EDGE_MARGIN_PX) -> bool:
     w, h = size
-    return bool(box[0] <= EDGE_MARGIN_PX or box[1] <= EDGE_MARGIN_PX or box[2] >= w - 1 - EDGE_MARGIN_PX
-                or box[3] >= h - 1 - EDGE_MARGIN_PX)
+    return bool(box[0] <= margin or box[1] <= margin or box[2] >= w - 1 - margin or box[3] >= h - 1 - margin)
 
 
 def _tilt_deg(person: np.ndarray) -> float:
