@@ -47,7 +47,7 @@ def test_metric_finds_both_people_within_a_centimetre(metric_run):
         assert abs(p.error_m) < 0.012, (p.truth_id, p.height_m, p.true_height_m)
         assert p.covered
         lo, hi = p.interval_m
-        assert hi - lo < 0.08  # honest, not absurdly wide
+        assert hi - lo < 0.11  # honest, not absurdly wide (one stands where the background was never seen: +-4.4 cm)
 
 
 @pytest.mark.slow

@@ -175,3 +175,16 @@ def test_a_still_person_missed_in_some_samples_is_left_out_of_all():
     assert np.abs(bootstrap_background(frames, boxes)[10:30, 10:18].astype(int) - bg[10:30, 10:18]).max() > 50
     clean = bootstrap_background(frames, out)[10:30, 10:18].astype(int)
     assert np.median(np.abs(clean - bg[10:30, 10:18])) < 10
+
+
+def test_the_background_behind_a_person_who_never_moves_is_known_to_be_a_guess():
+    from stature.motion import background_and_unseen
+
+    bg, frame = _scene(7, noise=1.0)
+    frames = [frame(person_at=(10, 10)) for _ in range(6)]
+    for k, f in enumerate(frames):  # and one who walks through
+        f[30:50, 40 + 4 * k:48 + 4 * k] = (200, 200, 60)
+    boxes = [np.array([[8.0, 8, 20, 32], [39 + 4 * k, 29, 49 + 4 * k, 51]]) for k in range(6)]
+    _, unseen = background_and_unseen(frames, boxes)
+    assert unseen[12:28, 12:18].all()  # behind the one standing still
+    assert not unseen[30:50, 40:70].any() and not unseen[:, 60:].any()  # seen empty between the walker's steps

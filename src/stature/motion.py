@@ -285,7 +285,14 @@ def shadow_like(frame: np.ndarray, background: np.ndarray, darkest: float = 0.45
 
 def bootstrap_background(frames: Iterable[np.ndarray], people_boxes: Iterable[np.ndarray] | None = None,
                          pad: float = 0.15, band_rows: int = 48) -> np.ndarray:
-    """The empty scene as the per-pixel temporal median of sample frames.
+    """The empty scene (see :func:`background_and_unseen`)."""
+    return background_and_unseen(frames, people_boxes, pad, band_rows)[0]
+
+
+def background_and_unseen(frames: Iterable[np.ndarray], people_boxes: Iterable[np.ndarray] | None = None,
+                          pad: float = 0.15, band_rows: int = 48) -> tuple[np.ndarray, np.ndarray]:
+    """The empty scene as the per-pixel temporal median of sample frames, and the pixels (bool)
+    where it is a guess: never seen without a person in front (painted out, see below).
 
     ``people_boxes`` (one (N, 4) array per frame, e.g. from the person detector) are left out of
     the median, enlarged by ``pad`` of their size, so that a person who lingers in a place for
@@ -317,7 +324,7 @@ def bootstrap_background(frames: Iterable[np.ndarray], people_boxes: Iterable[np
     if never_seen.any():
         boxes = np.asarray(people_boxes[-1], float).reshape(-1, 4)
         out = remove_still_people(out, boxes, never_seen)
-    return out
+    return out, never_seen
 
 
 def remove_still_people(background: np.ndarray, boxes: np.ndarray, never_seen: np.ndarray) -> np.ndarray:

@@ -32,7 +32,7 @@ from .calibration import Calibration
 from .candidates import Candidate, detector_tiles, motion_blobs, start_detecting
 from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
-from .motion import bootstrap_background, enlarge_boxes, make_motion, noise_variance
+from .motion import background_and_unseen, enlarge_boxes, make_motion, noise_variance
 from .result import FrameRow, Recorder, build_result, fragment_heights, join_fragments, summarise_people
 from .silhouette import locate_person
 from .tracker import Tracker, box_iou, overlap_ratio, torso_colours
@@ -135,6 +135,7 @@ class HeightMeasurer:
         self._ahead: tuple | None = None  # (index, frame, detection, motion) in flight, of push()
         self._worker = None  # the thread pool that push() runs background subtraction on
         self._learning = None  # the background model learning from a frame, in the worker
+        self.unseen = None  # pixels the background never saw empty (bool), from start()
 
     def start(self, samples) -> None:
         """Seed the background model from sample frames of the first seconds (an iterable; people's
@@ -152,7 +153,7 @@ class HeightMeasurer:
             boxes += [_boxes_of(f) for f in found]
             if not frames:
                 return
-            background = bootstrap_background(frames, still_boxes_everywhere(frames, boxes))
+            background, self.unseen = background_and_unseen(frames, still_boxes_everywhere(frames, boxes))
             self.motion.seed(background, noise_variance(frames, background, boxes))
 
     def update(self, index: int, frame: np.ndarray) -> list:
@@ -260,7 +261,8 @@ class HeightMeasurer:
         with timer("silhouette"):
             candidates = _measure_silhouettes(normal, mask, background, candidates, self.meter, opts)
         with timer("tracker"):
-            rows = _track_and_record(normal, index, candidates, self.meter, self.tracker, self.recorder, self.fps, mask)
+            rows = _track_and_record(normal, index, candidates, self.meter, self.tracker, self.recorder, self.fps, mask,
+                                     self.unseen)
         if self._learns(index):
             protect = enlarge_boxes(np.array([c.box for c in candidates]).reshape(-1, 4), 0.2)
             if in_worker:  # before the next frame's subtraction, which is queued behind it
@@ -386,7 +388,7 @@ def clear_in_front(silhouette, others: np.ndarray, head_margin: float = 0.03, be
 
 
 def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tracker, recorder: Recorder,
-                      fps: float, mask=None) -> list:
+                      fps: float, mask=None, unseen=None) -> list:
     if not candidates:
         tracker.update(index, np.zeros((0, 4)), np.zeros((0, 2)), 1.0)
         recorder.forget(tracker.alive_keys())
@@ -413,6 +415,8 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     sole = meter.sole_under_head(lowest, headings, meter.measure(head, lowest)[0])
     heights, in_range, m_per_px = meter.measure(head, sole)
     cal_sigma = meter.systematic_sigma(head, sole, heights)  # calibration and sole model
+    guessed = np.array([_on_unseen(unseen, c.silhouette) for c in candidates])  # located against a guess
+    cal_sigma = np.hypot(cal_sigma, np.where(guessed, UNSEEN_SIGMA_FRAC * np.nan_to_num(heights), 0.0))
     rows = []
     for k, c in enumerate(candidates):
         if keys[k] < 0:
@@ -430,6 +434,25 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
         rows.append((pid, row))
     recorder.forget(tracker.alive_keys())
     return rows
+
+
+# A head top or sole located against background that was never seen empty (painted in behind a
+# person who did not move during the bootstrap) is located against a guess: grey hair that
+# matches it is lost (rendered scenes drawn at random: -3.9 and -4.2 cm for 1.90-1.98 m people
+# standing still from the first frame to the last): 1 sigma of the height, the same in every frame
+UNSEEN_SIGMA_FRAC = 0.013
+
+
+def _on_unseen(unseen, silhouette, reach: int = 3) -> bool:
+    """Is the silhouette's head top or sole within ``reach`` pixels of background never seen empty?"""
+    if unseen is None:
+        return False
+    h, w = unseen.shape
+    for x, y in (silhouette.head, silhouette.sole):
+        xi, yi = int(round(x)), int(round(y))
+        if unseen[max(0, yi - reach):min(h, yi + reach + 1), max(0, xi - reach):min(w, xi + reach + 1)].any():
+            return True
+    return False
 
 
 def _one_confident_person(c: Candidate, min_score: float = 0.5, min_aspect: float = 1.6) -> bool:
