@@ -32,8 +32,8 @@ from .motion import FOREGROUND, SHADOW, shadow_like
 
 UPPER_FRACTION = 0.7  # shadow labels count as person above this fraction of the height from the sole
 EDGE_MARGIN_PX = 2.0  # a person whose pixels come this close to the frame's edge is cut by it ...
-EDGE_MARGIN_FRAC = 0.008  # ... or this share of the frame's height (coding blurs the last rows: feet cut
-# by the bottom edge left 3 px of ground showing at 720p, and read 1.56 m for 1.81 m)
+EDGE_MARGIN_FRAC = 0.008  # ... a sole this share of the frame's height from its bottom too (coding blurs
+# the last rows: feet cut by the bottom edge left 3 px of ground showing at 720p, read 1.56 m for 1.81 m)
 MAX_TILT_DEG = 20.0  # of the upper body's axis (a walker's legs are never upright)
 MIN_ASPECT = 1.2  # height / width of an upright person (a walker's stride is wide)
 HEAD_FRACTION = 0.15  # the top part of the silhouette that is cleaned of specks and spurs ...
@@ -113,8 +113,9 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
     corners = region.to_image(np.array([[cols[0] - 0.5, rows[0] - 0.5], [cols[-1] + 0.5, rows[0] - 0.5],
                                         [cols[0] - 0.5, rows[-1] + 0.5], [cols[-1] + 0.5, rows[-1] + 0.5]]))
     tight = np.r_[corners.min(axis=0), corners.max(axis=0)]
-    margin = max(EDGE_MARGIN_PX, EDGE_MARGIN_FRAC * h_img)
-    touches = _touches_edge(person, inside, margin) or _box_at_edge(box, (w_img, h_img), margin)
+    near_bottom = h_img - 1 - max(EDGE_MARGIN_PX, EDGE_MARGIN_FRAC * h_img)
+    touches = _touches_edge(person, inside) or _box_at_edge(box, (w_img, h_img)) or tight[3] >= near_bottom \
+        or box[3] >= near_bottom
     height_px = float(bottom - top_y)
     width_px = float(cols[-1] - cols[0] + 1)
     upright = height_px / max(width_px, 1.0) >= MIN_ASPECT and _tilt_deg(person[:int(top_y + height_px / 2)]) <= MAX_TILT_DEG
