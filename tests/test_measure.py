@@ -230,6 +230,32 @@ def test_one_in_front_and_beyond_the_others_reach_is_clear():
     assert not clear_in_front(front, beside) and not clear_in_front(front, np.vstack([behind, beside]))
 
 
+def test_one_person_standing_still_tracked_twice_is_one_person():
+    """Two reported people who stand at one place, as tall, measured at different times: one
+    person (a still person's track followed a passer-by for a while and a new one picked them
+    up); a walker there, someone 5 cm taller, or the two at once are not merged."""
+    from stature.pipeline import still_duplicates
+
+    cam = Camera.from_pose((640, 480), 600, 2.0, 8.0)
+    meter = HeightMeter(Calibration((640, 480), camera=cam))
+    box = np.array([300.0, 120, 340, 330])
+
+    def person(pid, frames, height, speed=0.0, dx=0.0):
+        rec = PersonRecord()
+        for f in frames:
+            r = FrameRow(f, box + [dx, 0, dx, 0], np.zeros(2), np.zeros(2), height, True, "", 0.01, 0.0, 0.9, speed)
+            rec.add(r)
+        return {"id": pid, "height_m": height, "track_ids": [pid]}, rec
+
+    cases = {"same": person(2, range(60, 90), 1.615), "taller": person(3, range(60, 90), 1.66),
+             "walking": person(4, range(60, 90), 1.61, speed=1.2), "at once": person(5, range(30, 60), 1.61),
+             "elsewhere": person(6, range(60, 90), 1.61, dx=200.0)}
+    first = person(1, range(0, 40), 1.61)
+    for name, (entry, rec) in cases.items():
+        got = still_duplicates([first[0], entry], {1: first[1], entry["id"]: rec}, meter, max_gap=100)
+        assert got == ({2: 1} if name == "same" else {}), name
+
+
 def test_rule_meter_refuses_out_of_range_and_uses_the_frames_vertical():
     cam = Camera.from_pose((640, 480), 600, 2.0, 8.0)
     meter = HeightMeter(rule_calibration(cam))

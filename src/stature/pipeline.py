@@ -203,6 +203,12 @@ class HeightMeasurer:
                                         dark_gap=round(opts.join_dark_gap_s * fps))
         records, tracks = join_fragments(self.recorder.people, joined)
         people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score)
+        again = still_duplicates(people, records, self.meter, max_gap=round(opts.join_gap_s * fps))
+        if again:  # the same person standing still, tracked twice: one record, summarised again
+            track_ids = {p["id"]: p["track_ids"] for p in people}
+            records, merged = join_fragments(records, again)
+            tracks = {pid: [t for k in ids for t in track_ids.get(k, [k])] for pid, ids in merged.items()}
+            people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score)
         # a track never measurable (always occluded, cut by the edge...) is no height to report:
         # listed apart, so `people` holds only people with a height
         measured = [p for p in people if p["height_m"] is not None]
@@ -453,6 +459,33 @@ def _on_unseen(unseen, silhouette, reach: int = 3) -> bool:
         if unseen[max(0, yi - reach):min(h, yi + reach + 1), max(0, xi - reach):min(w, xi + reach + 1)].any():
             return True
     return False
+
+
+def still_duplicates(people: list[dict], records: dict, meter: HeightMeter, max_gap: int,
+                     max_height_difference: float = 0.03) -> dict[int, int]:
+    """``{later id: earlier id}`` for two reported people who are one person standing still: both
+    slower than walking over their used frames, as tall (within ``max_height_difference``), at one place (the median box bottoms of
+    their used frames within a tracking gate) and measured at different times, less than
+    ``max_gap`` frames apart. (A still person's track can follow someone who passes in front of
+    them for a while, and a new track picks them up meanwhile: the two tracks overlap in time, so
+    fragment joining cannot see them as one.)"""
+    still = [p for p in people if p["height_m"] is not None and float(np.median(records[p["id"]].speeds)) < WALKING_MPS]
+    place = {}
+    for p in still:
+        bottoms = [((b[0] + b[2]) / 2, b[3]) for _, b, _, used, _ in records[p["id"]].rows if used]
+        used = [f for f, _, _, ok, _ in records[p["id"]].rows if ok]
+        pos, gate = meter.positions(np.median(np.array(bottoms), axis=0)[None])
+        place[p["id"]] = (pos[0], float(gate[0]), min(used), max(used))
+    out: dict[int, int] = {}
+    for a in still:
+        for b in still:
+            pa, ga, a0, a1 = place[a["id"]]
+            pb, gb, b0, b1 = place[b["id"]]
+            if a["id"] == b["id"] or b["id"] in out or a["id"] in out or not (a1 < b0 <= a1 + max_gap):
+                continue
+            if abs(a["height_m"] - b["height_m"]) <= max_height_difference and np.linalg.norm(pa - pb) <= min(ga, gb):
+                out[b["id"]] = a["id"]
+    return out
 
 
 def _one_confident_person(c: Candidate, min_score: float = 0.5, min_aspect: float = 1.6) -> bool:
