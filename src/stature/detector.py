@@ -107,11 +107,6 @@ class SSDLitePersonDetector:
         w, h = size
         self._for_shape((self.input_size, self.input_size) if self.input_size else (h, w))
 
-    def release(self, size: tuple[int, int]) -> None:
-        """Let go of the model compiled for frames of ``size`` (w, h), e.g. once no more frames of
-        that size will come (it holds a hundred MB or more for large frames)."""
-        self._compiled.pop((int(size[1]), int(size[0])), None)
-
     # ------------------------------------------------------------------ models per input shape
     def _for_shape(self, hw: tuple[int, int]):
         hw = (int(hw[0]), int(hw[1]))

@@ -34,6 +34,7 @@ class MotionModel:
 
     name = "base"
     has_mask = True
+    coarse_mask = False  # True where the mask is made on shrunk frames (blocks of pixels)
 
     def __init__(self, learning_rate: float = 1.0 / 500):
         self.learning_rate = float(learning_rate)
@@ -209,7 +210,7 @@ class ScaledMotion(MotionModel):
     def __init__(self, inner: MotionModel, scale: float):
         super().__init__(inner.learning_rate)
         self.inner, self.scale = inner, float(scale)
-        self.name, self.has_mask = inner.name, inner.has_mask
+        self.name, self.has_mask, self.coarse_mask = inner.name, inner.has_mask, scale < 1.0
         self._mean: np.ndarray | None = None  # float32 full-size background
 
     def _small(self, frame: np.ndarray) -> np.ndarray:

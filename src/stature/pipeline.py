@@ -265,7 +265,8 @@ class HeightMeasurer:
             found = detection() if detection is not None else None
             candidates = _candidates(found, mask, index, self.tracker, self.meter)
         with timer("silhouette"):
-            candidates = _measure_silhouettes(normal, mask, background, candidates, self.meter, opts)
+            candidates = _measure_silhouettes(normal, mask, background, candidates, self.meter, opts,
+                                              self.motion.coarse_mask)
         with timer("tracker"):
             rows = _track_and_record(normal, index, candidates, self.meter, self.tracker, self.recorder, self.fps, mask,
                                      self.unseen)
@@ -353,13 +354,14 @@ def _candidates(found, mask, index, tracker: Tracker, meter: HeightMeter) -> lis
     return found + motion_blobs(mask, found, meter.plausible_box)
 
 
-def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter, opts) -> list[Candidate]:
+def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter, opts,
+                         coarse_mask: bool = False) -> list[Candidate]:
     """Head top and sole of each candidate; drops those without enough person pixels and marks
     the frames that cannot be used."""
     kept = []
     for c in candidates:
         up = meter.up([(c.box[0] + c.box[2]) / 2, c.box[3]])
-        s = locate_person(frame, mask, background, c.box, up, coarse_mask=motion_scale(frame.shape[1::-1], opts) < 1)
+        s = locate_person(frame, mask, background, c.box, up, coarse_mask=coarse_mask)
         need = opts.min_foreground_confident if c.score >= opts.confident_score else opts.min_foreground
         if s is None or (mask is not None and s.foreground < need):
             continue
