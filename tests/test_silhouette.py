@@ -102,3 +102,40 @@ def test_box_stopping_at_the_chin_still_finds_the_head_top():
     chin[1] = fig.box[1] + 0.2 * (fig.box[3] - fig.box[1])
     s = locate_person(fig.image, mask, bg, chin, fig.up)
     assert abs(_errors(fig, s)[0]) < 0.5 and abs(_errors(fig, s)[1]) < 0.5
+
+
+def _pair(rng, gap_h=0.255):
+    """Two figures side by side, their shirts touching (the second 12 px shorter): one blob."""
+    first = render_figure(top=(55.3, 40.2), height=140, rng=rng, noise=0.0)
+    second = render_figure(top=(55.3 + gap_h * 140, 52.6), height=128, background=first.image, rng=rng)
+    m = make_motion("mog2")
+    m.seed(first.background)
+    for _ in range(3):
+        m.learn(np.clip(first.background + rng.normal(0, 2, first.background.shape), 0, 255).astype(np.uint8))
+    return first, second, m.apply(second.image), m.background()
+
+
+def test_people_side_by_side_show_two_heads():
+    """Two people whose pixels merged into one blob (the detector boxes them as one): two heads
+    along the top, the dip between them; each alone: one head."""
+    rng = np.random.default_rng(5)
+    first, second, mask, bg = _pair(rng)
+    union = np.r_[np.minimum(first.box[:2], second.box[:2]), np.maximum(first.box[2:], second.box[2:])]
+    merged = locate_person(second.image, mask, bg, union, first.up)
+    assert merged.heads == 2 and first.head[0] < merged.splits[0] < second.head[0]
+    alone = locate_person(first.image, _mask(first, rng)[0], first.background, first.box, first.up)
+    assert alone.heads == 1 and not alone.splits
+
+
+def test_one_person_with_a_hand_up_a_pole_beside_and_a_speck_has_one_head():
+    rng = np.random.default_rng(6)
+    fig = render_figure(top=(70.2, 40.4), height=140, rng=rng)
+    img = fig.image.copy()
+    img[54:66, 96:106] = (140, 160, 200)  # a raised hand beside the head, clear of the body
+    img[30:200, 112:115] = (200, 200, 200)  # a thin pole (a lamp post) from above the head down
+    img[36:40, 40:48] = (20, 20, 180)  # a speck of fluttering tape at the head's height
+    m = make_motion("mog2")
+    m.seed(fig.background)
+    s = locate_person(img, m.apply(img), m.background(), np.r_[fig.box[:2] - 4, fig.box[2:] + 4], fig.up)
+    assert s is not None and s.heads == 1 and not s.splits
+    assert abs(_errors(fig, s)[0]) < 0.6

@@ -56,6 +56,13 @@ class Silhouette:
     foreground: float  # fraction of the detector box covered by the person's pixels
     touches_edge: bool
     upright: bool
+    # image x of the dips between head-like peaks along the top of the pixels: people side by
+    # side whose pixels merged (empty for one person), see :func:`head_peaks`
+    splits: tuple = ()
+
+    @property
+    def heads(self) -> int:
+        return len(self.splits) + 1
 
 
 @dataclass(frozen=True)
@@ -121,7 +128,9 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
     upright = height_px / max(width_px, 1.0) >= MIN_ASPECT and _tilt_deg(person[:int(top_y + height_px / 2)]) <= MAX_TILT_DEG
     cx0, cy0, cx1, cy1 = core_box
     fg = float(person[max(0, cy0):cy1, max(0, cx0):cx1].mean()) if cy1 > cy0 and cx1 > cx0 else 0.0
-    return Silhouette(head, sole, tight, height_px, fg, touches, upright)
+    _, dips = head_peaks(person)
+    splits = tuple(float(region.to_image(np.array([[d, top_y]]))[0, 0]) for d in dips)
+    return Silhouette(head, sole, tight, height_px, fg, touches, upright, splits)
 
 
 # ---------------------------------------------------------------------- the upright region
@@ -362,6 +371,48 @@ def _touches_edge(person: np.ndarray, inside: np.ndarray, margin: float = EDGE_M
 def _box_at_edge(box: np.ndarray, size, margin: float = EDGE_MARGIN_PX) -> bool:
     w, h = size
     return bool(box[0] <= margin or box[1] <= margin or box[2] >= w - 1 - margin or box[3] >= h - 1 - margin)
+
+
+SECOND_HEAD_APART = 0.15  # a second head is this far (of the height) beside the first ...
+SECOND_HEAD_DROP = 0.2  # ... at most this much lower ...
+SECOND_HEAD_PROMINENCE = 0.04  # ... standing out this much above the dip between them ...
+SECOND_HEAD_WIDTH = 0.06  # ... this wide just below its top ...
+SECOND_HEAD_BODY = 0.4  # ... with person pixels under it over this share of the height (a torso)
+
+
+def head_peaks(person: np.ndarray) -> tuple[list[int], list[int]]:
+    """Head-like peaks along the top outline of the pixels (upright): ``(columns of the heads,
+    columns of the dips between neighbouring heads)``; one head for one person, two or more for
+    people side by side whose pixels merged. A second head is a peak of the outline (its
+    prominence over the dip between them) beside the highest one, nearly as high, as wide as a
+    head and with a body under it: an arm, a bag, a speck of tape or a lamp post beside a person
+    is none of these (vtest.avi: every merged pair side by side of similar heights had two, no
+    single person did)."""
+    from scipy.signal import find_peaks
+
+    rows = np.flatnonzero(person.any(axis=1))
+    cols = np.flatnonzero(person.any(axis=0))
+    if len(rows) < 10 or len(cols) < 5:
+        return ([int(cols[len(cols) // 2])] if len(cols) else []), []
+    sub = person[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+    height = sub.shape[0]
+    top = np.where(sub.any(axis=0), np.argmax(sub, axis=0), height).astype(float)
+    outline = np.convolve(np.r_[top[0], top, top[-1]], np.ones(3) / 3, "valid")
+    highest = int(np.argmin(outline))
+    heads = [highest]
+    for k in find_peaks(-outline, prominence=SECOND_HEAD_PROMINENCE * height)[0]:
+        if abs(k - highest) < SECOND_HEAD_APART * height or outline[k] - outline[highest] > SECOND_HEAD_DROP * height:
+            continue
+        row = sub[min(height - 1, int(top[k] + 0.05 * height))]
+        if not row[k] or sub[:, k].mean() < SECOND_HEAD_BODY:
+            continue
+        left = k - int(np.argmin(row[k::-1])) if not row[:k + 1].all() else -1
+        right = k + int(np.argmin(row[k:])) if not row[k:].all() else len(row)
+        if right - left - 1 >= SECOND_HEAD_WIDTH * height:
+            heads.append(int(k))
+    heads.sort()
+    dips = [a + int(np.argmax(outline[a:b + 1])) for a, b in zip(heads[:-1], heads[1:])]
+    return [int(cols[0] + k) for k in heads], [int(cols[0] + k) for k in dips]
 
 
 def _tilt_deg(person: np.ndarray) -> float:
