@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.signal import find_peaks
 
 from .motion import FOREGROUND, SHADOW, shadow_like
 
@@ -386,10 +387,9 @@ def head_peaks(person: np.ndarray) -> tuple[list[int], list[int]]:
     people side by side whose pixels merged. A second head is a peak of the outline (its
     prominence over the dip between them) beside the highest one, nearly as high, as wide as a
     head and with a body under it: an arm, a bag, a speck of tape or a lamp post beside a person
-    is none of these (vtest.avi: every merged pair side by side of similar heights had two, no
-    single person did)."""
-    from scipy.signal import find_peaks
-
+    is none of these (tuned by eye on vtest.avi's silhouettes: the merged pairs side by side of
+    similar heights had two; the arms, tape, lamp post and curly hair that passed the prominence
+    test alone were turned away by the width, drop and body tests)."""
     rows = np.flatnonzero(person.any(axis=1))
     cols = np.flatnonzero(person.any(axis=0))
     if len(rows) < 10 or len(cols) < 5:
