@@ -199,6 +199,20 @@ def test_sole_model_error_grows_with_the_view_from_above(camera_m, person_m, dis
     assert both == pytest.approx(sigma)  # a camera given as known: no calibration error
 
 
+def test_sole_model_error_is_larger_for_walkers_towards_the_camera():
+    """Walking towards (or away from) the camera the nearest foot runs ahead of the point under
+    the head with every step: the sole's error along the line of sight grows to 0.2 m (1 sigma);
+    walking across, the 5 cm of the standing model."""
+    cam = Camera.from_pose((1280, 720), 950, 2.8, 18.0)
+    meter = HeightMeter(Calibration((1280, 720), camera=cam))
+    head, sole = cam.project(np.array([[0.0, 7.0, 1.86], [0.0, 7.0, 0.0]]))
+    towards, across, still = meter.sole_model_sigma(np.stack([head] * 3), np.stack([sole] * 3),
+                                                     np.array([[0.0, -1.3], [1.3, 0.0], [0.0, 0.0]]))
+    view = (2.8 - 1.86) / 7.0
+    assert towards == pytest.approx(np.hypot(0.05, 0.2) * view, rel=0.05)
+    assert across == pytest.approx(0.05 * view, rel=0.05) and still == pytest.approx(across, rel=1e-6)
+
+
 def test_a_few_bad_frames_first_do_not_lock_a_person_out():
     """Frames far from the person's recent heights are failed measurements, but "recent" counts
     the frames refused too: five bad frames first (a box that cut the head off) give way to the

@@ -37,6 +37,13 @@ WALKING_MPS = 0.3  # slower: standing, taken to face the camera
 # it moves a height depends on the view: (camera height - person height) / distance, ~0 for a
 # camera at head height, 0.2 for one 3.2 m up at 7 m (where walkers read +1.2..1.7 cm)
 SOLE_MODEL_SIGMA_M = 0.05
+# ... and for a walker heading towards or away from the camera, more: the nearest foot runs ahead
+# of the point under the head and back with every step (at double support the front heel is half
+# a step ahead), which the model's mid-stance shoe does not follow and the step peaks partly pick
+# up (rendered diagonal walker at 18 deg tilt, 5-11 m from a camera 2.8 m up: +2.9 cm, its
+# sole 0.1-0.2 m too near at mid-stance, up to 0.6 m at double support; 0.12 m still left its
+# interval short). 1 sigma on the ground, times the cosine between heading and line of sight
+SOLE_STRIDE_SIGMA_M = 0.2
 # The paper's Cf x pixel height takes the scale of a small object near the ground for the whole
 # body; a camera looking down magnifies the upper body (nearer to it), a few per cent of the
 # height at 10-18 deg of tilt on the rendered scenes: the rule method's own error, 1 sigma.
@@ -128,16 +135,20 @@ class HeightMeter:
             m_per_px = np.where(length > 0, h / length, np.nan)
         return h, in_range, m_per_px
 
-    def systematic_sigma(self, head_px: np.ndarray, sole_px: np.ndarray, heights: np.ndarray) -> np.ndarray:
+    def systematic_sigma(self, head_px: np.ndarray, sole_px: np.ndarray, heights: np.ndarray,
+                         heading_xy: np.ndarray | None = None) -> np.ndarray:
         """1-sigma error of each height that is the same in every frame of a person: the
         calibration's (:meth:`calibration_sigma`) and, with a camera, the sole model's
         (:meth:`sole_model_sigma`), in quadrature."""
-        return np.hypot(self.calibration_sigma(head_px, sole_px, heights), self.sole_model_sigma(head_px, sole_px))
+        return np.hypot(self.calibration_sigma(head_px, sole_px, heights),
+                        self.sole_model_sigma(head_px, sole_px, heading_xy))
 
-    def sole_model_sigma(self, head_px: np.ndarray, sole_px: np.ndarray) -> np.ndarray:
-        """What moving the point under the head by SOLE_MODEL_SIGMA_M along the ground (away from
-        the camera) does to each height (metric method; zeros for the rule, which takes the
-        lowest point as it is)."""
+    def sole_model_sigma(self, head_px: np.ndarray, sole_px: np.ndarray, heading_xy: np.ndarray | None = None) -> np.ndarray:
+        """What moving the point under the head along the ground (away from the camera) by
+        SOLE_MODEL_SIGMA_M and, for walkers (``heading_xy`` (N, 2), zeros: standing), by
+        SOLE_STRIDE_SIGMA_M times the cosine between heading and line of sight, in quadrature,
+        does to each height (metric method; zeros for the rule, which takes the lowest point as
+        it is)."""
         head_px = np.asarray(head_px, float).reshape(-1, 2)
         sole_px = np.asarray(sole_px, float).reshape(-1, 2)
         if self.method != "metric" or not len(sole_px):
@@ -145,7 +156,13 @@ class HeightMeter:
         ground = self.camera.ground_points(sole_px)[:, :2]
         away = ground - self.camera.center[None, :2]
         away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
-        moved = self.camera.project(np.c_[ground + SOLE_MODEL_SIGMA_M * away, np.zeros(len(ground))])
+        along = np.zeros(len(ground))
+        if heading_xy is not None:
+            heading = np.asarray(heading_xy, float).reshape(-1, 2)
+            speed = np.linalg.norm(heading, axis=1)
+            along = np.abs(np.einsum("ij,ij->i", heading, away)) / np.maximum(speed, 1e-12) * (speed > 0)
+        reach = np.hypot(SOLE_MODEL_SIGMA_M, SOLE_STRIDE_SIGMA_M * along)
+        moved = self.camera.project(np.c_[ground + reach[:, None] * away, np.zeros(len(ground))])
         delta = np.abs(self.camera.heights(head_px, moved) - self.camera.heights(head_px, sole_px))
         return np.nan_to_num(delta, nan=0.0)
 

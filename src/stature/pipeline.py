@@ -436,7 +436,7 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     headings = _headings(tracker, keys, meter, fps)
     sole = meter.sole_under_head(lowest, headings, meter.measure(head, lowest)[0])
     heights, in_range, m_per_px = meter.measure(head, sole)
-    cal_sigma = meter.systematic_sigma(head, sole, heights)  # calibration and sole model
+    cal_sigma = meter.systematic_sigma(head, sole, heights, headings)  # calibration and sole model
     guessed = np.array([_on_unseen(unseen, c.silhouette) for c in candidates])  # located against a guess
     cal_sigma = np.hypot(cal_sigma, np.where(guessed, UNSEEN_SIGMA_FRAC * np.nan_to_num(heights), 0.0))
     rows = []
