@@ -62,10 +62,11 @@ class MeasureOptions:
     min_hits: int = 3
     max_gap_s: float = 1.0
     min_seen_s: float = 1.0  # a track seen for less time is no person (flicker, a part of someone)
-    # a person usable in fewer frames than this long gets no height: a few frames of someone
-    # mostly hidden or in a crowd are as likely a piece of a neighbour (vtest.avi: 5 people of 6
-    # frames or fewer, pieces of others, one read 2.06 m)
-    min_used_s: float = 1.0
+    # a person usable in fewer frames than this gets no height: a few frames of someone mostly
+    # hidden or in a crowd are as likely a piece of a neighbour (vtest.avi at 10 fps: the people
+    # of 5 frames or fewer were pieces of others, one read 2.07 m; 1 s, i.e. 25 frames at 25 fps,
+    # lost a rendered person measured within 1.5 cm from 8)
+    min_used: int = 6
     join_gap_s: float = 12.0  # a track starting this soon where an ended one was (heading) may continue it ...
     join_dark_gap_s: float = 8.0  # ... this soon where both wear dark or grey tops (looks tell little) ...
     join_blind_gap_s: float = 3.0  # ... this soon where either was never seen apart from others
@@ -207,14 +208,14 @@ class HeightMeasurer:
                                         dark_gap=round(opts.join_dark_gap_s * fps))
         records, tracks = join_fragments(self.recorder.people, joined)
         people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score,
-                                  min_used=self.min_used)
+                                  min_used=opts.min_used)
         again = still_duplicates(people, records, self.meter, max_gap=round(opts.join_gap_s * fps))
         if again:  # the same person standing still, tracked twice: one record, summarised again
             track_ids = {p["id"]: p["track_ids"] for p in people}
             records, merged = join_fragments(records, again)
             tracks = {pid: [t for k in ids for t in track_ids.get(k, [k])] for pid, ids in merged.items()}
             people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score,
-                                      min_used=self.min_used)
+                                      min_used=opts.min_used)
         # a track never measurable (always occluded, cut by the edge...) is no height to report:
         # listed apart, so `people` holds only people with a height
         measured = [p for p in people if p["height_m"] is not None]
@@ -230,14 +231,9 @@ class HeightMeasurer:
         if record is None:
             return None
         entries = summarise_people({person_id: record}, {person_id: [person_id]}, self.fps, min_seen=self.min_seen,
-                                   min_used=self.min_used,
+                                   min_used=self.opts.min_used,
                                    min_score=self.opts.confirm_score)
         return entries[0] if entries and entries[0]["height_m"] is not None else None
-
-    @property
-    def min_used(self) -> int:
-        """Usable frames a person needs for a height (fewer: reported without one)."""
-        return max(5, round(self.opts.min_used_s * self.fps))
 
     @property
     def min_seen(self) -> int:
