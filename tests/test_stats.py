@@ -28,9 +28,7 @@ def test_walker_reports_the_step_peak_not_the_mean(shape):
     f, h = _walker(rng, shape=shape)
     s = summarise_height(f, h, fps=25.0, m_per_px=0.008)
     assert s.mode == "walking"
-    # the fit has one harmonic of the step period (stats.GAIT_HARMONICS): cusps at double support
-    # read a little high (+3 mm on average over seeds, of a 4 cm dip)
-    assert abs(s.height_m - TRUE) < (0.003 if shape == "cosine" else 0.006)
+    assert abs(s.height_m - TRUE) < 0.003
     assert abs(np.mean(h) - TRUE) > 0.01  # what a plain mean would have said
     assert s.step_frames == pytest.approx(13.0, abs=1.0)
     assert 0.03 < s.gait_dip_m < 0.05

@@ -29,13 +29,6 @@ from scipy.stats import t as student_t
 SYSTEMATIC_PX = 0.5  # 1-sigma of head-to-sole length error that is the same in every frame
 GAIT_MODEL_FRAC = 0.1  # 1-sigma of (standing height - step peak) as a fraction of the dip
 MIN_STEP_S, MAX_STEP_S = 0.3, 0.9
-# Harmonics of the step period in the gait fit. The head's rise and fall is close to a sinusoid at
-# step rate; what more harmonics follow are narrow spikes: at double support the nearest foot is
-# half a step ahead of the point under the head, which reads a walker heading towards the camera a
-# few cm tall in 1-3 frames per step, and the curve's maximum then sits on them (rendered scenes:
-# standard MAE 0.42 -> 0.28 cm, worst 2.9 -> 2.4 cm with one harmonic instead of three; an
-# arc-shaped rise, cusps at double support, would read ~6 % of the dip high: 0.25 cm of 4)
-GAIT_HARMONICS = 1
 
 
 @dataclass(frozen=True)
@@ -196,7 +189,7 @@ def _segmented_gait_fit(y: np.ndarray, period: float, search: float):
     return value, combined, sum(f[2] for f in fits), sum(f[3] for f in fits), dip
 
 
-def _gait_fit(y: np.ndarray, period: float, harmonics: int = GAIT_HARMONICS, reject: float = 4.0, search: float = 0.15):
+def _gait_fit(y: np.ndarray, period: float, harmonics: int = 3, reject: float = 4.0, search: float = 0.15):
     """Harmonic regression of the series: a slow quadratic trend plus a step-periodic curve of
     ``harmonics`` harmonics (period refined by least squares). The standing height is the
     periodic curve's maximum above the trend's mean; its error is propagated from the fit's
