@@ -98,18 +98,21 @@ class HeightMeter:
         sole_px = np.asarray(sole_px, float).reshape(-1, 2)
         if self.camera is None or not len(sole_px):
             return sole_px.copy()
-        ground = self.camera.ground_points(sole_px)[:, :2]
-        away = ground - self.camera.center[None, :2]
-        away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
-        heading = np.asarray(heading_xy, float).reshape(-1, 2)
-        speed = np.linalg.norm(heading, axis=1)
-        cos_t = np.where(speed > 0, -np.einsum("ij,ij->i", heading, away) / np.maximum(speed, 1e-12), 1.0)
+        ground, away = self._ground_and_away(sole_px)
+        cos_t = _towards_camera(heading_xy, away, standing=1.0)
         sin_t = np.sqrt(np.clip(1 - cos_t ** 2, 0, 1))
         H = np.clip(np.nan_to_num(np.asarray(height_m, float), nan=1.7), 1.0, 2.2)
         reach = H * (FOOT_AHEAD * cos_t + np.hypot(FOOT_HALF_LENGTH * cos_t, FOOT_HALF_BREADTH * sin_t))
         moved = ground + reach[:, None] * away
         out = self.camera.project(np.c_[moved, np.zeros(len(moved))])
         return np.where(np.isfinite(ground), out, sole_px)
+
+    def _ground_and_away(self, sole_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Ground points (N, 2) of image points on the ground and the unit directions away from
+        the camera there (N, 2)."""
+        ground = self.camera.ground_points(sole_px)[:, :2]
+        away = ground - self.camera.center[None, :2]
+        return ground, away / np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
 
     def plausible_box(self, box: np.ndarray, heights_m=(1.0, 2.3)) -> bool:
         """Could this box (xyxy) be a whole person standing where its bottom is?"""
@@ -153,14 +156,8 @@ class HeightMeter:
         sole_px = np.asarray(sole_px, float).reshape(-1, 2)
         if self.method != "metric" or not len(sole_px):
             return np.zeros(len(sole_px))
-        ground = self.camera.ground_points(sole_px)[:, :2]
-        away = ground - self.camera.center[None, :2]
-        away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
-        along = np.zeros(len(ground))
-        if heading_xy is not None:
-            heading = np.asarray(heading_xy, float).reshape(-1, 2)
-            speed = np.linalg.norm(heading, axis=1)
-            along = np.abs(np.einsum("ij,ij->i", heading, away)) / np.maximum(speed, 1e-12) * (speed > 0)
+        ground, away = self._ground_and_away(sole_px)
+        along = np.zeros(len(ground)) if heading_xy is None else np.abs(_towards_camera(heading_xy, away, standing=0.0))
         reach = np.hypot(SOLE_MODEL_SIGMA_M, SOLE_STRIDE_SIGMA_M * along)
         moved = self.camera.project(np.c_[ground + reach[:, None] * away, np.zeros(len(ground))])
         delta = np.abs(self.camera.heights(head_px, moved) - self.camera.heights(head_px, sole_px))
@@ -188,3 +185,11 @@ class HeightMeter:
         rms = float(fit.get("rms") or 0.0)
         misfit = rms * np.linalg.norm(head_px - sole_px, axis=1)
         return np.maximum(misfit, RULE_MODEL_FRAC * np.abs(np.nan_to_num(np.asarray(heights, float))))
+
+
+def _towards_camera(heading_xy: np.ndarray, away: np.ndarray, standing: float) -> np.ndarray:
+    """Cosine between each walking direction (N, 2) and the direction to the camera (``-away``);
+    ``standing`` where the heading is zero."""
+    heading = np.asarray(heading_xy, float).reshape(-1, 2)
+    speed = np.linalg.norm(heading, axis=1)
+    return np.where(speed > 0, -np.einsum("ij,ij->i", heading, away) / np.maximum(speed, 1e-12), standing)
