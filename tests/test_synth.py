@@ -263,3 +263,54 @@ def test_render_scene_writes_videos_and_truth(tmp_path):
     assert len(read_frames(out["people"])) == 20 and len(read_frames(out["calibration"])) == 10
     assert truth["calibration"]["n_frames"] == 10
     assert Camera.from_dict(truth["camera"]).height_m == pytest.approx(1.7)
+
+
+def _post_scene(forward_m):
+    """A lamp post 6 m ahead, a sign, a tape; a person crossing (at frame 50 at the post) at ``forward_m``."""
+    cam = Camera.from_pose((320, 240), 300, 3.0, 15.0)
+    people = [synth.PersonSpec(1.75, ((forward_m, -2.0), (forward_m, 2.0)), speed_mps=1.0)] if forward_m else []
+    return synth.Scene("props", cam, people=tuple(people), people_frames=60, look=synth.Look(noise_sigma=0.0),
+                       seed=4, props=(synth.LampPost((6.0, 0.0)), synth.Sign((6.0, -1.6)),
+                                      synth.Tape((4.0, 1.2), (4.8, 2.2))))
+
+
+def test_props_occlude_people_behind_them_only():
+    """A person walking behind the lamp post is hidden by it (the post's pixels stay post-coloured,
+    the truth says part of the person is hidden); one walking in front covers the post."""
+    empty = _post_scene(None)
+    stage = synth.build_stage(empty.camera, empty.look)
+    (bare, row), = synth.render_people_frames(stage, empty, only={50})
+    assert row["people"] == []  # props are never people
+    bg = stage.to_image(stage.background)
+    post = cv2.erode((np.abs(bare.astype(np.float32) - bg).max(axis=2) > 20).astype(np.uint8), np.ones((3, 3)))
+    assert post.sum() > 100
+    for forward, behind in ((7.5, True), (4.8, False)):
+        scene = _post_scene(forward)
+        (img, row), = synth.render_people_frames(stage, scene, only={50})  # the person at the post
+        p, = row["people"]
+        person = np.abs(img.astype(np.float32) - bare).max(axis=2) > 6
+        x0, y0, x1, y1 = p["box_px"]
+        column = post[y0:y1 + 1, x0:x1 + 1].astype(bool)
+        assert column.sum() > 20  # the post crosses the person's box
+        changed = person[y0:y1 + 1, x0:x1 + 1][column].mean()
+        if behind:
+            assert changed == 0.0  # every post pixel stays the post
+            assert person[y0:y1 + 1, x0:x1 + 1].sum() > 200  # and the person is there around it
+            assert p["occluded"] and 0.03 < p["prop_occluded_fraction"] < 0.5
+            assert p["visible_fraction"] == pytest.approx(p["in_frame_fraction"] - p["prop_occluded_fraction"], abs=1e-3)
+        else:
+            assert changed > 0.9  # the person hides the post
+            assert not p["occluded"] and p["prop_occluded_fraction"] == 0.0
+
+
+def test_tape_flutters():
+    scene = _post_scene(None)
+    stage = synth.build_stage(scene.camera, scene.look)
+    frames = [img for img, _ in synth.render_people_frames(stage, scene, only={10, 11, 30})]
+    bg = stage.to_image(stage.background)
+    for a, b in zip(frames, frames[1:]):
+        moved = np.abs(a.astype(np.float32) - b).max(axis=2) > 20
+        assert moved.sum() > 15  # the tape moves every frame; nothing else does
+        ys, xs = np.nonzero(moved)
+        tape = (np.abs(a.astype(np.float32) - bg).max(axis=2) > 20) | (np.abs(b.astype(np.float32) - bg).max(axis=2) > 20)
+        assert tape[ys, xs].all()

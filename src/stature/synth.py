@@ -17,6 +17,10 @@ sub-pixel centres ``i + (k + 0.5) / ss - 0.5`` and box-averaging, which has no h
 The static background (a textured ground plane, a wall with a hedge and windows at the far end,
 sky above) is ray-cast per sub-pixel with mip-mapped periodic textures, once per scene.
 
+Props (:class:`LampPost`, :class:`Sign`, :class:`Tape`, a scene's ``props``) stand on the ground
+and are composited with the people in depth order (one depth each); the people's visible coverage
+in the truth counts what they hide. Scenes without props render exactly as before.
+
 Truth is returned as plain JSON-able dicts (see :func:`render_marker_video`, :func:`render_people_video`).
 What the people truth means (bodies: synth_body.py):
 
@@ -35,7 +39,7 @@ What the people truth means (bodies: synth_body.py):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import cv2
 import numpy as np
@@ -403,14 +407,20 @@ def draw_planar(canvas: np.ndarray, stage: Stage, origin, u, v, extent, shade_fn
 
 def draw_rod(canvas: np.ndarray, stage: Stage, p0, p1, radius_m: float, color) -> None:
     """A thin cylinder between two world points, as its (anti-aliased) projected outline."""
+    quad = _rod_quad(stage, p0, p1, radius_m)
+    if quad is not None:
+        _fill_poly_aa(canvas, quad, color)
+
+
+def _rod_quad(stage: Stage, p0, p1, radius_m: float) -> np.ndarray | None:
+    """Canvas outline (4, 2) of a thin cylinder between two world points; None behind the camera."""
     uv, z = stage.project(np.array([p0, p1], float))
     if np.any(z <= 1e-3):
-        return
+        return None
     r = stage.Kc[0, 0] * radius_m / z
     d = uv[1] - uv[0]
     n = np.array([-d[1], d[0]]) / (np.linalg.norm(d) + 1e-9)
-    quad = np.array([uv[0] + n * r[0], uv[1] + n * r[1], uv[1] - n * r[1], uv[0] - n * r[0]])
-    _fill_poly_aa(canvas, quad, color)
+    return np.array([uv[0] + n * r[0], uv[1] + n * r[1], uv[1] - n * r[1], uv[0] - n * r[0]])
 
 
 def _fill_poly_aa(canvas: np.ndarray, poly: np.ndarray, color, alpha: float = 1.0) -> None:
@@ -784,6 +794,7 @@ class Scene:
     seed: int = 0
     crf: int = 20
     notes: str = ""
+    props: tuple = ()  # LampPost, Sign, Tape: drawn over the people behind them, under those in front
 
     @property
     def image_size(self) -> tuple[int, int]:
@@ -801,6 +812,168 @@ class _PersonImage:
     top_canvas: np.ndarray  # silhouette extremes along the image 'up' (canvas coords)
     bottom_canvas: np.ndarray
     depth: float
+
+
+# ---------------------------------------------------------------------------------- props
+# Things standing on the ground between the camera and people. Each is drawn as one layer (like a
+# person's image) with one depth, that of its point 0.9 m above its ground point (a person's is
+# that of its body's centre), and composited in painter's order together with the people; the
+# people's visible coverage (truth) counts what the props hide.
+
+PROP_DEPTH_HEIGHT_M = 0.9
+
+
+@dataclass(frozen=True)
+class LampPost:
+    """A lamp post at ``at`` = (forward, right) metres from the camera's foot (as PersonSpec's
+    waypoints): a vertical pole with an arm and a lamp head at the top."""
+
+    at: tuple[float, float]
+    height_m: float = 4.5
+    width_m: float = 0.12
+    arm_m: float = 0.7  # towards the camera's right (negative: left); 0: no arm
+    color: tuple[float, float, float] = (62, 66, 70)  # BGR
+
+
+@dataclass(frozen=True)
+class Sign:
+    """A board on a post at ``at``, facing the camera (turned by ``facing_deg``)."""
+
+    at: tuple[float, float]
+    board_w_m: float = 0.8
+    board_bottom_m: float = 1.0
+    board_top_m: float = 1.6
+    post_width_m: float = 0.06
+    facing_deg: float = 0.0
+    color: tuple[float, float, float] = (150, 95, 35)  # BGR: a blue board ...
+    border: tuple[float, float, float] = (230, 232, 235)  # ... with a white rim
+    post_color: tuple[float, float, float] = (120, 122, 125)
+
+
+@dataclass(frozen=True)
+class Tape:
+    """A barrier tape between two short posts at ``a`` and ``b`` (forward, right), fluttering in the
+    wind: it sways across its line, bobs and twists, a little differently every frame."""
+
+    a: tuple[float, float]
+    b: tuple[float, float]
+    height_m: float = 0.95
+    width_m: float = 0.05
+    sag_m: float = 0.06
+    sway_m: float = 0.12  # amplitude across its line at the middle
+    wind_hz: float = 1.6
+    seed: int = 0
+    post_width_m: float = 0.05
+    colors: tuple = ((40, 40, 215), (235, 235, 235))  # BGR stripes: red, white
+    stripe_m: float = 0.2
+
+
+def _ground_point(stage: Stage, at) -> np.ndarray:
+    """World ground point (3,) of (forward, right) metres from the camera's foot."""
+    fwd, right = stage.forward_right()
+    return np.r_[stage.center[:2] + at[0] * fwd[:2] + at[1] * right[:2], 0.0]
+
+
+def _prop_depth(stage: Stage, g) -> float:
+    return float(stage.project(np.asarray(g, float) + [0, 0, PROP_DEPTH_HEIGHT_M])[1])
+
+
+def _layer(stage: Stage, index: int, depth: float, shapes) -> _PersonImage | None:
+    """A transparent canvas patch with ``shapes`` = [(canvas polygon (n, 2), BGR)] painted over
+    each other in order (premultiplied, 4x supersampled coverage), as a layer for the painter's."""
+    shapes = [(p, c) for p, c in shapes if p is not None]
+    if not shapes:
+        return None
+    cw, ch = stage.canvas_size
+    box = _roi(np.concatenate([p for p, _ in shapes]), (ch, cw), pad=2)
+    if box is None:
+        return None
+    x0, x1, y0, y1 = box
+    pre = np.zeros((y1 - y0, x1 - x0, 3), np.float32)
+    alpha = np.zeros((y1 - y0, x1 - x0, 1), np.float32)
+    for poly, color in shapes:
+        local = np.asarray(poly, float) - [x0, y0]
+        _fill_poly_aa(pre, local, color)
+        _fill_poly_aa(alpha, local, (1.0,))
+    return _PersonImage(index, (x0, y0, x1 - x0, y1 - y0), pre, alpha[..., 0], None, None, depth)
+
+
+def _project_poly(stage: Stage, X) -> np.ndarray | None:
+    uv, z = stage.project(np.asarray(X, float))
+    return None if np.any(z <= 1e-3) else uv
+
+
+def _lamp_post_shapes(stage: Stage, p: LampPost) -> list:
+    g = _ground_point(stage, p.at)
+    top = g + [0, 0, p.height_m]
+    _, right = stage.forward_right()
+    out = [(_rod_quad(stage, g, top, p.width_m / 2), p.color)]
+    if p.arm_m:
+        end = top + right * p.arm_m - [0, 0, 0.05]
+        out.append((_rod_quad(stage, top - [0, 0, 0.1], end, 0.03), p.color))
+        out.append((_rod_quad(stage, end, end - [0, 0, 0.25], 0.1), (150, 200, 215)))  # the lamp
+    return out
+
+
+def _sign_shapes(stage: Stage, s: Sign) -> list:
+    g = _ground_point(stage, s.at)
+    to_cam = stage.center[:2] - g[:2]
+    a = math.atan2(to_cam[1], to_cam[0]) + math.radians(s.facing_deg)
+    u = np.array([-math.sin(a), math.cos(a), 0.0])  # along the board
+
+    def board(inset):
+        hw = s.board_w_m / 2 - inset
+        z0, z1 = s.board_bottom_m + inset, s.board_top_m - inset
+        return _project_poly(stage, [g - hw * u + [0, 0, z0], g + hw * u + [0, 0, z0],
+                                     g + hw * u + [0, 0, z1], g - hw * u + [0, 0, z1]])
+
+    post = _rod_quad(stage, g, g + [0, 0, s.board_bottom_m + 0.05], s.post_width_m / 2)
+    return [(post, s.post_color), (board(0.0), s.border), (board(0.04), s.color)]
+
+
+def _tape_shapes(stage: Stage, tape: Tape, t: float) -> list:
+    """The tape's posts and its striped ribbon at time ``t`` (seconds)."""
+    A, B = _ground_point(stage, tape.a), _ground_point(stage, tape.b)
+    length = float(np.linalg.norm(B - A))
+    along = (B - A) / max(length, 1e-9)
+    across = np.cross([0, 0, 1.0], along)
+    ph = np.random.default_rng(tape.seed + 31).uniform(0, 2 * np.pi, 5)
+    f = tape.wind_hz
+    gust = 0.65 + 0.35 * math.sin(2 * np.pi * 0.11 * t + ph[4])
+    n = max(8, int(math.ceil(length / 0.1)))
+    s = np.linspace(0.0, 1.0, n + 1)
+    env = np.sin(np.pi * s) * gust
+    sway = tape.sway_m * env * (0.65 * np.sin(2 * np.pi * (f * t - 1.3 * s) + ph[0])
+                                + 0.35 * np.sin(2 * np.pi * (2.3 * f * t - 2.9 * s) + ph[1]))
+    bob = 0.4 * tape.sway_m * env * np.sin(2 * np.pi * (1.6 * f * t - 2.1 * s) + ph[2])
+    twist = 1.3 * env * np.sin(2 * np.pi * (1.9 * f * t - 1.7 * s) + ph[3])
+    z = tape.height_m - tape.sag_m * 4 * s * (1 - s) + bob
+    P = A[None] + (s * length)[:, None] * along[None] + sway[:, None] * across[None] + z[:, None] * [0, 0, 1.0]
+    half = 0.5 * tape.width_m * (np.cos(twist)[:, None] * [0, 0, 1.0] + np.sin(twist)[:, None] * across[None])
+    out = [(_rod_quad(stage, g, g + [0, 0, tape.height_m + 0.1], tape.post_width_m / 2), (90, 90, 95)) for g in (A, B)]
+    for k in range(n):
+        c = tape.colors[int(s[k] * length / tape.stripe_m) % len(tape.colors)]
+        out.append((_project_poly(stage, [P[k] + half[k], P[k + 1] + half[k + 1], P[k + 1] - half[k + 1],
+                                          P[k] - half[k]]), c))
+    return out
+
+
+def _prop_layers(stage: Stage, props, i: int, fps: float, static: dict) -> list[_PersonImage]:
+    """The props' layers at frame i (indices -1, -2, ...); ``static`` caches the ones that never move."""
+    out = []
+    for k, p in enumerate(props):
+        index = -1 - k
+        if isinstance(p, Tape):
+            im = _layer(stage, index, _prop_depth(stage, (_ground_point(stage, p.a) + _ground_point(stage, p.b)) / 2),
+                        _tape_shapes(stage, p, i / fps))
+        else:
+            if index not in static:
+                shapes = _lamp_post_shapes(stage, p) if isinstance(p, LampPost) else _sign_shapes(stage, p)
+                static[index] = _layer(stage, index, _prop_depth(stage, _ground_point(stage, p.at)), shapes)
+            im = static[index]
+        if im is not None:
+            out.append(im)
+    return out
 
 
 def _person_world(stage: Stage, spec: PersonSpec, i: int, fps: float):
@@ -1017,6 +1190,21 @@ def _person_truth(stage: Stage, spec: PersonSpec, idx: int, state, ellipsoids, i
     return row
 
 
+def _add_prop_occlusion(stage: Stage, people: list[dict], images: dict, unpropped: dict, visible: dict) -> None:
+    """Truth rows get ``prop_occluded_fraction``: the share of the person's in-image coverage that
+    only the props hide (what people nearer hide is not counted again)."""
+    mask = _image_mask_canvas(stage)
+    for row in people:
+        im = images.get(row["id"])
+        hidden = 0.0
+        if im is not None:
+            cut = _clip_box(im.box, mask.shape)
+            in_img = float((im.alpha[cut[1]] * mask[cut[0]]).sum()) if cut is not None else 0.0
+            if in_img > 0:
+                hidden = max(0.0, float(((unpropped[im.index] - visible[im.index]) * mask).sum()) / in_img)
+        row["prop_occluded_fraction"] = hidden
+
+
 def _px_or_none(p):
     return None if np.any(np.isnan(p)) else [float(p[0]), float(p[1])]
 
@@ -1038,6 +1226,7 @@ def render_people_frames(stage: Stage, scene: Scene, only=None):
         seed = spec.outfit_seed if spec.outfit_seed is not None else scene.seed * 1000 + k
         outfits.append(random_outfit(np.random.default_rng(seed), grey_hair=spec.grey_hair))
     photo = Photometry(stage.look, scene.people_frames, stage.camera.image_size, scene.seed + 17)
+    static: dict = {}  # the props' layers that never move
     for i in range(scene.people_frames):
         if only is not None and i not in only:
             continue
@@ -1056,11 +1245,14 @@ def render_people_frames(stage: Stage, scene: Scene, only=None):
             im = _render_person(stage, body, k, _up_direction_canvas(stage, state.position))
             if im is not None:
                 images.append(im)
-        _composite_people(canvas, images)
-        visible = _visible_alphas(stage, images)
+        layers = images + _prop_layers(stage, scene.props, i, scene.fps, static) if scene.props else images
+        _composite_people(canvas, layers)
+        visible = _visible_alphas(stage, layers)
         by_index = {im.index: im for im in images}
         people = [_person_truth(stage, scene.people[k], k, states[k], bodies[k], by_index.get(k), visible.get(k))
                   for k in states]
+        if scene.props:
+            _add_prop_occlusion(stage, people, by_index, _visible_alphas(stage, images), visible)
         light = photo.light(i)
         if light != 1.0:
             canvas *= light
@@ -1081,9 +1273,12 @@ def render_people_video(path: str, scene: Scene) -> dict:
                  the image direction of the vertical, sub-pixel, occlusion ignored),
              "box_px" [x0, y0, x1, y1] inclusive pixel indices of visible coverage >= 0.5 | None,
              "in_frame_fraction", "visible_fraction", "occluded_fraction", "occluded", "cut_by_edge",
-             "feet_world" (shoe centres)}]}]}
+             "feet_world" (shoe centres), "prop_occluded_fraction" (only with props: the share
+                 of the in-image coverage hidden by the props alone)}]}],
+         "props": [{"kind": "LampPost" | "Sign" | "Tape", its fields}] (only with props)}
 
-    A person absent in a frame (not yet entered, or gone) has no entry in that frame."""
+    A person absent in a frame (not yet entered, or gone) has no entry in that frame; the props
+    (static occluders, a fluttering tape) are never people and have no boxes in the truth."""
     stage = build_stage(scene.camera, scene.look)
     rows = []
     with VideoWriter(path, scene.camera.image_size, scene.fps, crf=scene.crf) as vw:
@@ -1100,7 +1295,7 @@ def render_people_video(path: str, scene: Scene) -> dict:
         "people": [{"id": k, "standing_height_m": p.height_m, "grey_hair": p.grey_hair,
                     "walking": p.speed_mps > 0} for k, p in enumerate(scene.people)],
         "frames": rows,
-    }
+    } | ({"props": [{"kind": type(p).__name__, **asdict(p)} for p in scene.props]} if scene.props else {})
 
 
 # ---------------------------------------------------------------------------------- scenes
