@@ -282,3 +282,13 @@ def test_rule_meter_refuses_out_of_range_and_uses_the_frames_vertical():
     assert ok.tolist() == [True, False]
     positions, gates = meter.positions(inside)
     np.testing.assert_allclose(positions, inside)
+
+
+def test_short_gaps_in_a_track_get_interpolated_rows():
+    from stature.result import with_gaps_filled
+
+    rows = [(10, [0, 0, 10, 20], 1.7, True, ""), (14, [4, 0, 14, 20], 1.71, True, ""),
+            (60, [0, 0, 10, 20], 1.7, True, "")]
+    out = with_gaps_filled(rows[::-1], max_gap=25)
+    assert [r[0] for r in out] == [10, 11, 12, 13, 14, 60]  # a 45-frame gap is no short gap
+    assert out[2][1] == [2.0, 0.0, 12.0, 20.0] and out[2][2] is None and out[2][4] == "not seen" and not out[2][3]

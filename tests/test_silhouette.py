@@ -139,3 +139,29 @@ def test_one_person_with_a_hand_up_a_pole_beside_and_a_speck_has_one_head():
     s = locate_person(img, m.apply(img), m.background(), np.r_[fig.box[:2] - 4, fig.box[2:] + 4], fig.up)
     assert s is not None and s.heads == 1 and not s.splits
     assert abs(_errors(fig, s)[0]) < 0.6
+
+
+def test_head_whose_face_matched_the_background_is_kept():
+    """Only the hair passed as foreground: the face and neck (there in the image, unlike the
+    background) are a gap in the mask; the hair above it is still the head top. A speck as far
+    above the shoulders over background-coloured pixels is not."""
+    rng = np.random.default_rng(5)
+    fig = render_figure(height=150, rng=rng)
+    mask, bg = _mask(fig, rng)
+    H = fig.sole[1] - fig.head[1]
+    y0, y1 = int(fig.head[1] + 0.055 * H), int(fig.head[1] + 0.17 * H)  # hair 8 px, face and neck 17
+    faceless = mask.copy()
+    faceless[y0:y1] = 0
+    w = fig.box[2] - fig.box[0]
+    box = fig.box + np.array([-0.4 * w, 0, 0.4 * w, 0])  # a walker's box: the hair is < 1 % of it
+    s = locate_person(fig.image, faceless, bg, box, fig.up)
+    assert abs(_errors(fig, s)[0]) < 1.0
+    hairless = faceless.copy()
+    hairless[:y1] = 0  # no head at all: the shoulders are the top ...
+    speck = fig.image.copy()
+    speck[:y1] = bg[:y1]  # ... and above them only background, with a speck of foreground (big
+    x, y = int(fig.head[0]), int(fig.head[1])  # enough to outlive the opening, too small to be kept
+    hairless[y:y + 10, x - 5:x + 5] = 255  # for its size alone in this box)
+    wide = fig.box + np.array([-0.8 * w, 0, 0.8 * w, 0])
+    s = locate_person(speck, hairless, bg, wide, fig.up)
+    assert _errors(fig, s)[0] > 0.12 * H

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from stature.stats import summarise_height
+from stature.stats import stride_free_heights, summarise_height
 
 TRUE = 1.75
 
@@ -76,3 +76,41 @@ def test_few_frames_and_no_frames():
         summarise_height([], [], fps=25.0, m_per_px=0.008)
     with pytest.raises(ValueError):
         summarise_height([1, 2], [np.nan, np.nan], fps=25.0, m_per_px=0.008)
+
+
+def _walker_towards_camera(rng, n=150, period=13.0, dh_per_m=-0.25, noise_m=0.03, stride=True):
+    """Heights of a walker heading for the camera whose lowest point is the nearest shoe: the
+    stance foot stays put while the body passes over it, then the swing foot leads, so the lead
+    is a triangle wave, zero at mid-stance and half a step (0.35 m) at double support; it makes
+    the height read taller (``dh_per_m`` < 0: farther reads shorter); the head itself dips 4 cm at
+    double support. Returns frames, heights, ground distances, dh_per_m."""
+    f = np.arange(n)
+    frac = (f / period + 0.3) % 1.0
+    under_head = 12.0 - 1.3 / 25.0 * f  # metres from the camera, walking towards it
+    ahead = 0.35 * (1 - np.abs(1 - 2 * frac)) if stride else 0.0  # double support at frac 0.5
+    dip = 0.04 * (np.abs(np.sin(np.pi * frac)) ** 2) if stride else 0.0
+    sole = under_head - ahead + rng.normal(0, noise_m, n)
+    h = TRUE - dip + dh_per_m * (sole - under_head) + rng.normal(0, 0.003, n)
+    return f, h, sole, np.full(n, dh_per_m)
+
+
+def test_stride_pull_on_the_sole_is_taken_out():
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        f, h, ground, slope = _walker_towards_camera(rng)
+        plain = summarise_height(f, h, fps=25.0, m_per_px=0.008)
+        assert plain.height_m - TRUE > 0.03  # the double-support frames read tall
+        fixed = summarise_height(f, stride_free_heights(f, h, ground, slope, plain.step_frames), fps=25.0,
+                                 m_per_px=0.008, step_frames_hint=plain.step_frames)
+        assert abs(fixed.height_m - TRUE) < 0.01
+
+
+def test_no_stride_swing_leaves_heights_alone():
+    changes = []
+    for seed in range(50):
+        rng = np.random.default_rng(10 + seed)
+        f, h, ground, slope = _walker_towards_camera(rng, stride=False, noise_m=0.05)
+        changes.append(np.mean(stride_free_heights(f, h, ground, slope, 13.0) - h))
+    changes = np.abs(changes)
+    assert np.mean(changes > 0) <= 0.15  # noise taken for a swing now and then ...
+    assert changes.mean() < 0.001 and changes.max() < 0.008  # ... and then it moves heights little

@@ -159,9 +159,24 @@ class HeightMeter:
         ground, away = self._ground_and_away(sole_px)
         along = np.zeros(len(ground)) if heading_xy is None else np.abs(_towards_camera(heading_xy, away, standing=0.0))
         reach = np.hypot(SOLE_MODEL_SIGMA_M, SOLE_STRIDE_SIGMA_M * along)
+        return np.nan_to_num(np.abs(self._moved_away(head_px, sole_px, ground, away, reach)), nan=0.0)
+
+    def ground_slope(self, head_px: np.ndarray, sole_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each sole's ground distance from the camera (m) and how much the height changes per
+        metre of moving that point away from the camera (metric method; NaN for the rule)."""
+        head_px = np.asarray(head_px, float).reshape(-1, 2)
+        sole_px = np.asarray(sole_px, float).reshape(-1, 2)
+        if self.method != "metric" or not len(sole_px):
+            return np.full(len(sole_px), np.nan), np.full(len(sole_px), np.nan)
+        ground, away = self._ground_and_away(sole_px)
+        distance = np.linalg.norm(ground - self.camera.center[None, :2], axis=1)
+        step = 0.01
+        return distance, self._moved_away(head_px, sole_px, ground, away, np.full(len(ground), step)) / step
+
+    def _moved_away(self, head_px, sole_px, ground, away, reach) -> np.ndarray:
+        """The change of each height when its ground point moves ``reach`` metres away from the camera."""
         moved = self.camera.project(np.c_[ground + reach[:, None] * away, np.zeros(len(ground))])
-        delta = np.abs(self.camera.heights(head_px, moved) - self.camera.heights(head_px, sole_px))
-        return np.nan_to_num(delta, nan=0.0)
+        return self.camera.heights(head_px, moved) - self.camera.heights(head_px, sole_px)
 
     def calibration_sigma(self, head_px: np.ndarray, sole_px: np.ndarray, heights: np.ndarray) -> np.ndarray:
         """1-sigma calibration error of each height (the same error in every frame of a person).

@@ -222,7 +222,8 @@ class HeightMeasurer:
         unmeasured = [p for p in people if p["height_m"] is None]
         return build_result(video, self.n_frames, fps, self.size, self.meter.method,
                             self.meter.rule if self.meter.method == "rule" else None, opts.motion, measured, records,
-                            self.timer.per_frame_ms(self.n_frames), unmeasured=unmeasured)
+                            self.timer.per_frame_ms(self.n_frames), unmeasured=unmeasured,
+                            max_gap=self.tracker.max_gap)
 
     def person_now(self, person_id: int) -> dict | None:
         """A confirmed person's summary so far (as in RESULT.json's people, this track alone);
@@ -432,6 +433,7 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     headings = _headings(tracker, keys, meter, fps)
     sole = meter.sole_under_head(lowest, headings, meter.measure(head, lowest)[0])
     heights, in_range, m_per_px = meter.measure(head, sole)
+    ground_m, dh_per_m = meter.ground_slope(head, sole)
     cal_sigma = meter.systematic_sigma(head, sole, heights, headings)  # calibration and sole model
     guessed = np.array([_on_unseen(unseen, c.silhouette) for c in candidates])  # located against a guess
     cal_sigma = np.hypot(cal_sigma, np.where(guessed, UNSEEN_SIGMA_FRAC * np.nan_to_num(heights), 0.0))
@@ -446,7 +448,8 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
             reason = "implausible"
         row = FrameRow(index, c.silhouette.box, c.silhouette.head, sole[k], float(heights[k]),
                        not reason, reason, float(m_per_px[k]), float(cal_sigma[k]),
-                       c.score if c.source == "detector" else 0.0, float(np.linalg.norm(headings[k])))
+                       c.score if c.source == "detector" else 0.0, float(np.linalg.norm(headings[k])),
+                       float(ground_m[k]), float(dh_per_m[k]))
         pid = tracker.public_id(int(keys[k]))
         recorder.add(int(keys[k]), pid, row)
         rows.append((pid, row))

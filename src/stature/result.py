@@ -13,7 +13,10 @@ RESULT.json (keys other tools rely on; more may be added)::
      "frames_not_used": {reason: count}, "timing_ms": {stage: mean ms per frame}}
 
 Reasons a person's frame is not used: ``cut by edge``, ``out of calibrated range``,
-``occluded``, ``not upright``, ``implausible`` (a failed measurement).
+``occluded``, ``not upright``, ``implausible`` (a failed measurement); and in ``per_frame`` only,
+``not seen``: a frame of a short gap (up to ``max_gap_s``, the tracker's patience) in which the
+person was not found (hidden, missed by the detector), their box interpolated between the frames
+around it, so that each person's rows cover their time in view.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .stats import summarise_height
+from .stats import stride_free_heights, summarise_height
 
 CSV_COLUMNS = ("frame", "id", "x0", "y0", "x1", "y1", "head_x", "head_y", "sole_x", "sole_y", "height_m", "used", "reason")
 REASONS = ("cut by edge", "out of calibrated range", "occluded", "not upright", "implausible")
@@ -46,6 +49,8 @@ class FrameRow:
     calibration_sigma_m: float
     score: float = 0.0  # the detector's confidence (0: found by motion or prediction only)
     speed_mps: float = 0.0  # walking speed on the ground (0 when unknown or standing)
+    ground_m: float = float("nan")  # the sole's ground distance from the camera (metric)
+    dh_per_m: float = float("nan")  # the height's change per metre of moving the sole away from the camera
 
 
 @dataclass
@@ -57,6 +62,8 @@ class PersonRecord:
     m_per_px: array = field(default_factory=lambda: array("d"))
     calibration_sigma: array = field(default_factory=lambda: array("d"))
     speeds: array = field(default_factory=lambda: array("d"))
+    ground_m: array = field(default_factory=lambda: array("d"))
+    dh_per_m: array = field(default_factory=lambda: array("d"))
     seen: int = 0
     max_score: float = 0.0
     first_frame: int = -1
@@ -89,6 +96,8 @@ class PersonRecord:
             self.m_per_px.append(row.m_per_px)
             self.calibration_sigma.append(row.calibration_sigma_m)
             self.speeds.append(row.speed_mps)
+            self.ground_m.append(row.ground_m)
+            self.dh_per_m.append(row.dh_per_m)
         else:
             self.not_used[row.reason] = self.not_used.get(row.reason, 0) + 1
         self.rows.append(row.frame, row.box, row.height_m if row.used else None, row.used, row.reason)
@@ -100,6 +109,8 @@ class PersonRecord:
         self.m_per_px += other.m_per_px
         self.calibration_sigma += other.calibration_sigma
         self.speeds += other.speeds
+        self.ground_m += other.ground_m
+        self.dh_per_m += other.dh_per_m
         self.seen += other.seen
         self.max_score = max(self.max_score, other.max_score)
         self.first_frame = min(self.first_frame, other.first_frame)
@@ -257,9 +268,13 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
                  "frames_not_used": dict(rec.not_used)}
         if len(rec.frames) >= min_used:
             speed = float(np.median(rec.speeds))
-            s = summarise_height(rec.frames, rec.heights, fps, m_per_px=float(np.median(rec.m_per_px)),
-                                 calibration_sigma_m=float(np.median(rec.calibration_sigma)),
+            common = dict(m_per_px=float(np.median(rec.m_per_px)),
+                          calibration_sigma_m=float(np.median(rec.calibration_sigma)))
+            s = summarise_height(rec.frames, rec.heights, fps, **common,
                                  step_frames_hint=step_frames(speed, float(np.median(rec.heights)), fps))
+            if s.mode == "walking":  # again, with the stride's pull on the sole taken out
+                heights = stride_free_heights(rec.frames, rec.heights, rec.ground_m, rec.dh_per_m, s.step_frames)
+                s = summarise_height(rec.frames, heights, fps, **common, step_frames_hint=s.step_frames)
             entry.update(height_m=s.height_m, interval_m=list(s.interval_m), sigma_m=s.sigma_m, mode=s.mode,
                          step_frames=s.step_frames, gait_dip_m=s.gait_dip_m, components_m=s.components_m)
         else:
@@ -270,20 +285,39 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
 
 def build_result(video: str, frames: int, fps: float, image_size, method: str, rule: str | None, motion: str,
                  people: list[dict], records: dict[int, PersonRecord], timing_ms: dict,
-                 unmeasured: list[dict] | None = None) -> dict:
+                 unmeasured: list[dict] | None = None, max_gap: int = 0) -> dict:
     per_frame = []
     totals: dict[str, int] = {}
     for person in people:
         rec = records[person["id"]]
         for reason, n in rec.not_used.items():
             totals[reason] = totals.get(reason, 0) + n
-        for frame, box, height, used, reason in rec.rows:
+        for frame, box, height, used, reason in with_gaps_filled(rec.rows, max_gap):
             per_frame.append({"frame": frame, "id": person["id"], "box": box, "height_m": height,
                               "used": used, "reason": reason})
     per_frame.sort(key=lambda r: (r["frame"], r["id"]))
     return {"video": video, "frames": frames, "fps": fps, "image_size": list(image_size), "method": method,
             "rule": rule, "motion": motion, "people": people, "per_frame": per_frame,
             "unmeasured": unmeasured or [], "frames_not_used": totals, "timing_ms": timing_ms}
+
+
+def with_gaps_filled(rows, max_gap: int):
+    """A track's rows ``(frame, box, height, used, reason)`` in frame order, with a ``not seen`` row
+    (box interpolated, no height) for each frame of a gap of at most ``max_gap`` frames."""
+    rows = sorted(rows, key=lambda r: r[0])
+    out = []
+    for k, row in enumerate(rows):
+        out.append(row)
+        if k + 1 == len(rows):
+            break
+        nxt = rows[k + 1]
+        missing = nxt[0] - row[0] - 1
+        if 0 < missing <= max_gap:
+            a, b = np.asarray(row[1], float), np.asarray(nxt[1], float)
+            for j in range(1, missing + 1):
+                box = a + (b - a) * j / (missing + 1)
+                out.append((row[0] + j, [round(float(v), 1) for v in box], None, False, "not seen"))
+    return out
 
 
 def format_table(result: dict) -> str:

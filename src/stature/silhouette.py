@@ -215,7 +215,8 @@ def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, 
         return None
     if bg is not None:
         person = _cut_ground_shadow(person, img, bg)
-    return _person_components(person, core, box)
+    kept = _person_components(person, core, box)
+    return _with_head_above(kept, person, img, bg, box) if kept is not None and bg is not None else kept
 
 
 def _person_components(binary: np.ndarray, core, box) -> np.ndarray | None:
@@ -241,6 +242,47 @@ def _person_components(binary: np.ndarray, core, box) -> np.ndarray | None:
     keep |= within
     keep[0] = False
     return binary & keep[labels]
+
+
+HEAD_GAP = 0.15  # a head cut off the body by a face that matched the background: gap (of the box's height) ...
+HEAD_GAP_FILLED = 0.5  # ... whose pixels under the head differ in colour from the background this often
+
+
+def _with_head_above(kept: np.ndarray, person: np.ndarray, img: np.ndarray, bg: np.ndarray, box) -> np.ndarray:
+    """The person's pixels with their head back where only the hair passed as foreground: a
+    piece of ``person`` left out by :func:`_person_components` that lies above the body's top,
+    within the detector box and over the shoulders' columns, a gap of at most HEAD_GAP of the box's
+    height above them, that gap (under the piece) mostly of colours unlike the background (the face
+    is there; MOG2 took it for background in a dim scene: a 1.93 m walker read 1.60 m for 15 frames)."""
+    rows = np.flatnonzero(kept.any(axis=1))
+    if not len(rows):
+        return kept
+    top = int(rows[0])
+    bx0, by0, bx1, by1 = box
+    bw, bh = bx1 - bx0, by1 - by0
+    shoulders = np.flatnonzero(kept[top:top + max(2, int(0.1 * bh))].any(axis=0))
+    rest = person & ~kept
+    rest[top:] = False
+    if not rest.any():
+        return kept
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(cv2.dilate(rest.astype(np.uint8), _OPEN_KERNEL), connectivity=8)
+    out = kept
+    for j in range(1, n):
+        x, y, w, h, _ = stats[j]
+        piece = rest & (labels == j)
+        area = int(piece.sum())
+        bottom = y + h - 1
+        if not (y >= by0 - 0.1 * bh and top - bottom <= HEAD_GAP * bh and area >= 0.002 * bw * bh
+                and x >= shoulders[0] - 0.1 * bw and x + w <= shoulders[-1] + 1 + 0.1 * bw):
+            continue
+        gap = slice(bottom + 1, top)
+        if top - bottom > 1:
+            d = img[gap, x:x + w].astype(np.int16) - bg[gap, x:x + w].astype(np.int16)
+            far = np.einsum("ijk,ijk->ij", d, d, dtype=np.int32) > OUTLINE_DISTANCE ** 2
+            if far.mean() < HEAD_GAP_FILLED:
+                continue
+        out = out | piece
+    return out
 
 
 def _cut_ground_shadow(person: np.ndarray, img: np.ndarray, bg: np.ndarray) -> np.ndarray:

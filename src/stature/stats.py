@@ -244,6 +244,68 @@ def _gait_fit(y: np.ndarray, period: float, harmonics: int = 3, reject: float = 
     return value, se, dof, n_steps, float(curve.max() - curve.min())
 
 
+def stride_free_heights(frames, heights, ground_m, dh_per_m, period: float, search: float = 0.1,
+                        min_snr: float = 3.0) -> np.ndarray:
+    """Per-frame heights with the stride's pull on the sole taken out (walkers).
+
+    The lowest point of a walker is the nearest shoe, which runs ahead of the point under the head
+    and back once per step (at double support the front heel is half a step ahead), so the ground
+    point's distance from the camera (``ground_m``) swings at step rate about its smooth course and
+    drags each height along (``dh_per_m``: the height's change per metre of moving the ground point
+    away). The swing's first step harmonic is fitted on each stretch (between long gaps) with a
+    slow polynomial trend, period ``period`` (frames, refined +-``search``); every frame's ground
+    point is moved to the swing's far end (where the foot is under the body: mid-stance) and its
+    height corrected by ``dh_per_m`` times that move. A swing below ``min_snr`` times its standard
+    error (a walker crossing the view, noise; 2.5 let 20 % of simulated noise-only walkers through,
+    3.5 missed a rendered walker's real swing) is left alone. Rendered walkers (32 on 24 scenes):
+    MAE 0.51 -> 0.33 cm, a diagonal walker at 18 deg tilt +2.9 -> +0.5 cm; three harmonics of the
+    swing, or an upper envelope, did worse (MAE 0.43 / 0.40)."""
+    frames = np.asarray(frames, dtype=float)
+    heights = np.asarray(heights, dtype=float)
+    ground_m = np.asarray(ground_m, dtype=float)
+    dh_per_m = np.asarray(dh_per_m, dtype=float)
+    out = heights.copy()
+    if not period or len(frames) < 12:
+        return out
+    order = np.argsort(frames, kind="stable")
+    ok = np.isfinite(ground_m[order]) & np.isfinite(dh_per_m[order])
+    idx = order[ok]
+    if len(idx) < 12:
+        return out
+    t_all = frames[idx]
+    breaks = np.flatnonzero(np.diff(t_all) > max(10, 2 * period))
+    for part in np.split(idx, breaks + 1):
+        t = frames[part]
+        r = ground_m[part]
+        if len(part) < 12:
+            continue
+        span = max(1.0, (t[-1] - t[0]) / 2)
+        x = (t - (t[-1] + t[0]) / 2) / span
+        trend = np.polynomial.legendre.legvander(x, min(3, max(1, int((t[-1] - t[0]) / (2 * period)))))
+        best = None
+        for per in period * np.linspace(1 - search, 1 + search, 41):
+            w = 2 * np.pi / per
+            D = np.hstack([trend, np.c_[np.cos(w * t), np.sin(w * t)]])
+            beta, *_ = np.linalg.lstsq(D, r, rcond=None)
+            rss = float(np.sum((r - D @ beta) ** 2))
+            if best is None or rss < best[0]:
+                best = (rss, D, beta)
+        rss, D, beta = best
+        dof = len(r) - D.shape[1]
+        if dof < 5:
+            continue
+        a, b = beta[-2:]
+        amplitude = float(np.hypot(a, b))
+        cov = rss / dof * np.linalg.pinv(D.T @ D)
+        se = float(np.sqrt(max((a * a * cov[-2, -2] + b * b * cov[-1, -1] + 2 * a * b * cov[-2, -1])
+                               / max(amplitude ** 2, 1e-18), 0.0)))
+        if amplitude < min_snr * se:
+            continue
+        swing = D[:, -2:] @ beta[-2:]
+        out[part] = heights[part] + dh_per_m[part] * (amplitude - swing)
+    return out
+
+
 def _trimmed_mean(y: np.ndarray):
     v = y[np.isfinite(y)]
     med = np.median(v)
