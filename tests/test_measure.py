@@ -292,3 +292,24 @@ def test_short_gaps_in_a_track_get_interpolated_rows():
     out = with_gaps_filled(rows[::-1], max_gap=25)
     assert [r[0] for r in out] == [10, 11, 12, 13, 14, 60]  # a 45-frame gap is no short gap
     assert out[2][1] == [2.0, 0.0, 12.0, 20.0] and out[2][2] is None and out[2][4] == "not seen" and not out[2][3]
+
+
+def test_two_detector_boxes_on_one_person_are_one_candidate():
+    """The detector's second box on one walker (shifted half a body sideways) finds the same
+    silhouette: one candidate stays (the surer). A merged pair (two heads) keeps both boxes."""
+    from stature.candidates import Candidate
+    from stature.pipeline import one_per_silhouette
+    from stature.silhouette import Silhouette
+
+    def sil(head_x, splits=()):
+        return Silhouette(np.array([head_x, 100.0]), np.array([head_x + 1, 200.0]), np.array([80.0, 100, 120, 200]),
+                          100.0, 0.8, False, True, splits)
+
+    a = Candidate(np.array([75.0, 98, 115, 202]), 0.4, silhouette=sil(100.0))
+    b = Candidate(np.array([90.0, 99, 128, 201]), 0.6, silhouette=sil(101.5))
+    assert one_per_silhouette([a, b]) == [b]
+    other = Candidate(np.array([130.0, 98, 170, 202]), 0.5, silhouette=sil(150.0))
+    assert len(one_per_silhouette([a, b, other])) == 2
+    pair = [Candidate(np.array([75.0, 98, 115, 202]), 0.4, silhouette=sil(100.0, (110.0,))),
+            Candidate(np.array([90.0, 99, 128, 201]), 0.6, silhouette=sil(101.0, (110.0,)))]
+    assert len(one_per_silhouette(pair)) == 2

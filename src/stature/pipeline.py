@@ -379,6 +379,7 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
         if not c.reason and s.heads > 1:  # people side by side in one silhouette: whose head, whose sole?
             c.reason = "occluded"
         kept.append(c)
+    kept = one_per_silhouette(kept)
     if len(kept) > 1:  # people whose regions overlap: their pixels may merge, use neither ...
         regions = enlarge_boxes(np.array([c.silhouette.box for c in kept]), 0.05)
         overlap = overlap_ratio(regions, regions)
@@ -389,6 +390,26 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
             if len(hits) and not c.reason and not clear_in_front(c.silhouette, boxes[hits]):
                 c.reason = "occluded"  # ... unless one stands in front and beyond the other's reach
     return kept
+
+
+SAME_SILHOUETTE = 0.05  # two candidates whose head tops and soles lie this close (of the height) found one person
+
+
+def one_per_silhouette(candidates: list[Candidate]) -> list[Candidate]:
+    """The candidates less those that found the same one-headed silhouette as a better one (the
+    detector's second box on one person, shifted half a body sideways, which NMS keeps: the two
+    then crowded each other into "occluded" and split the person between two tracks, frame by
+    frame - rendered CCTV walkers lost most of their frames so). A silhouette with two heads (a
+    pair merged) keeps every candidate: each is one of the two people."""
+    out: list[Candidate] = []
+    for c in sorted(candidates, key=lambda c: -c.score):
+        s = c.silhouette
+        reach = SAME_SILHOUETTE * max(s.height_px, 1.0)
+        if s.heads <= 1 and any(o.silhouette.heads <= 1 and np.linalg.norm(o.silhouette.head - s.head) <= reach
+                                and np.linalg.norm(o.silhouette.sole - s.sole) <= reach for o in out):
+            continue
+        out.append(c)
+    return out
 
 
 def clear_in_front(silhouette, others: np.ndarray, head_margin: float = 0.03, behind: float = 0.1) -> bool:
@@ -446,7 +467,9 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
             reason = "out of calibrated range"
         if not reason and not (PLAUSIBLE_M[0] <= heights[k] <= PLAUSIBLE_M[1]):
             reason = "implausible"
-        row = FrameRow(index, c.silhouette.box, c.silhouette.head, sole[k], float(heights[k]),
+        # the person's own pixels' box; the detector's where they merge with a neighbour's
+        box = c.box if reason == "occluded" and c.source == "detector" else c.silhouette.box
+        row = FrameRow(index, box, c.silhouette.head, sole[k], float(heights[k]),
                        not reason, reason, float(m_per_px[k]), float(cal_sigma[k]),
                        c.score if c.source == "detector" else 0.0, float(np.linalg.norm(headings[k])),
                        float(ground_m[k]), float(dh_per_m[k]))
