@@ -313,3 +313,11 @@ def test_two_detector_boxes_on_one_person_are_one_candidate():
     pair = [Candidate(np.array([75.0, 98, 115, 202]), 0.4, silhouette=sil(100.0, (110.0,))),
             Candidate(np.array([90.0, 99, 128, 201]), 0.6, silhouette=sil(101.0, (110.0,)))]
     assert len(one_per_silhouette(pair)) == 2
+
+
+def test_mostly_hidden_person_needs_more_usable_frames():
+    from stature.result import measurable
+
+    assert measurable(8, 30, min_used=6)  # seen 30 frames, 8 clean: a person
+    assert not measurable(8, 149, min_used=6)  # 8 clean of 149: as likely two people merged
+    assert measurable(18, 400, min_used=6) and not measurable(5, 5, min_used=6)

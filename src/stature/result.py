@@ -232,6 +232,19 @@ def step_frames(speed_mps: float, height_m: float, fps: float) -> float | None:
     return STEP_PER_HEIGHT * height_m / speed_mps * fps
 
 
+MIN_USED_SHARE = 0.2  # a person usable in fewer of the frames they were seen in ...
+MOSTLY_HIDDEN_MIN_USED = 3  # ... needs this many times min_used usable frames
+
+
+def measurable(used: int, seen: int, min_used: int) -> bool:
+    """Enough usable frames for a height: ``min_used``, or three times that for someone unusable
+    (occluded, merged with others) in over 80 % of the frames they were seen in: their few clean
+    frames are as likely moments where two people's merged pixels looked like one (rendered CCTV
+    pairs read 2.44 and 2.53 m from 17 of 108 and 8 of 149 frames; vtest.avi loses one person
+    so, of 8 usable frames in 255)."""
+    return used >= min_used and (used >= MOSTLY_HIDDEN_MIN_USED * min_used or used >= MIN_USED_SHARE * seen)
+
+
 def fragment_heights(people: dict[int, PersonRecord], min_used: int = 5) -> dict[int, float]:
     """Each track's median height, where it has ``min_used`` used frames (for joining fragments)."""
     return {pid: float(np.median(rec.heights)) for pid, rec in people.items() if len(rec.heights) >= min_used}
@@ -266,7 +279,7 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
         entry = {"id": pid, "track_ids": tracks.get(pid, [pid]), "first_frame": rec.first_frame,
                  "last_frame": rec.last_frame, "frames": len(rec.frames), "frames_seen": rec.seen,
                  "frames_not_used": dict(rec.not_used)}
-        if len(rec.frames) >= min_used:
+        if measurable(len(rec.frames), rec.seen, min_used):
             speed = float(np.median(rec.speeds))
             common = dict(m_per_px=float(np.median(rec.m_per_px)),
                           calibration_sigma_m=float(np.median(rec.calibration_sigma)))
