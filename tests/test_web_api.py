@@ -274,7 +274,8 @@ def test_measurement_gives_the_same_heights_as_the_cli(slow_server, web_media, m
     status, downloaded = slow_server.get(f"/api/measurements/{job_id}/result.json")
     assert status == 200 and downloaded == result
     status, csv_text = slow_server.get(f"/api/measurements/{job_id}/per_frame.csv")
-    assert status == 200 and len(csv_text.decode().strip().splitlines()) == len(result["per_frame"]) + 1
+    seen = [r for r in result["per_frame"] if r["reason"] != "not seen"]  # the CSV streams what was found
+    assert status == 200 and len(csv_text.decode().strip().splitlines()) == len(seen) + 1
     status, annotated = slow_server.get(f"/api/measurements/{job_id}/annotated.mp4")
     assert status == 200 and sniff_container(annotated[:64]) in ("mp4", "mov")
     status, frames = slow_server.get(f"/api/measurements/{job_id}/frames")
