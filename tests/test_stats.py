@@ -114,3 +114,14 @@ def test_no_stride_swing_leaves_heights_alone():
     changes = np.abs(changes)
     assert np.mean(changes > 0) <= 0.15  # noise taken for a swing now and then ...
     assert changes.mean() < 0.001 and changes.max() < 0.008  # ... and then it moves heights little
+
+
+def test_walker_crossing_the_view_is_not_corrected():
+    """A swing in the sole's distance of someone walking across the line of sight is the near
+    foot lifting, not a lead: no correction (``along`` = 0); half of it at 60 degrees."""
+    rng = np.random.default_rng(3)
+    f, h, ground, slope = _walker_towards_camera(rng)
+    full = stride_free_heights(f, h, ground, slope, 13.0)
+    assert np.abs(stride_free_heights(f, h, ground, slope, 13.0, along=np.zeros(len(f))) - h).max() == 0
+    half = stride_free_heights(f, h, ground, slope, 13.0, along=np.full(len(f), 0.5))
+    np.testing.assert_allclose(half - h, (full - h) / 2, atol=1e-12)

@@ -161,17 +161,21 @@ class HeightMeter:
         reach = np.hypot(SOLE_MODEL_SIGMA_M, SOLE_STRIDE_SIGMA_M * along)
         return np.nan_to_num(np.abs(self._moved_away(head_px, sole_px, ground, away, reach)), nan=0.0)
 
-    def ground_slope(self, head_px: np.ndarray, sole_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Each sole's ground distance from the camera (m) and how much the height changes per
-        metre of moving that point away from the camera (metric method; NaN for the rule)."""
+    def ground_slope(self, head_px: np.ndarray, sole_px: np.ndarray,
+                     heading_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each sole's ground distance from the camera (m), how much the height changes per metre
+        of moving that point away from the camera, and |cosine| between the walking direction
+        (``heading_xy`` (N, 2), zeros: standing) and the line of sight (0 standing) (metric
+        method; NaN for the rule)."""
         head_px = np.asarray(head_px, float).reshape(-1, 2)
         sole_px = np.asarray(sole_px, float).reshape(-1, 2)
         if self.method != "metric" or not len(sole_px):
-            return np.full(len(sole_px), np.nan), np.full(len(sole_px), np.nan)
+            return (np.full(len(sole_px), np.nan),) * 3
         ground, away = self._ground_and_away(sole_px)
         distance = np.linalg.norm(ground - self.camera.center[None, :2], axis=1)
         step = 0.01
-        return distance, self._moved_away(head_px, sole_px, ground, away, np.full(len(ground), step)) / step
+        slope = self._moved_away(head_px, sole_px, ground, away, np.full(len(ground), step)) / step
+        return distance, slope, np.abs(_towards_camera(heading_xy, away, standing=0.0))
 
     def _moved_away(self, head_px, sole_px, ground, away, reach) -> np.ndarray:
         """The change of each height when its ground point moves ``reach`` metres away from the camera."""

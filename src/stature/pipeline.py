@@ -454,7 +454,7 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     headings = _headings(tracker, keys, meter, fps)
     sole = meter.sole_under_head(lowest, headings, meter.measure(head, lowest)[0])
     heights, in_range, m_per_px = meter.measure(head, sole)
-    ground_m, dh_per_m = meter.ground_slope(head, sole)
+    ground_m, dh_per_m, along = meter.ground_slope(head, sole, headings)
     cal_sigma = meter.systematic_sigma(head, sole, heights, headings)  # calibration and sole model
     guessed = np.array([_on_unseen(unseen, c.silhouette) for c in candidates])  # located against a guess
     cal_sigma = np.hypot(cal_sigma, np.where(guessed, UNSEEN_SIGMA_FRAC * np.nan_to_num(heights), 0.0))
@@ -472,7 +472,7 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
         row = FrameRow(index, box, c.silhouette.head, sole[k], float(heights[k]),
                        not reason, reason, float(m_per_px[k]), float(cal_sigma[k]),
                        c.score if c.source == "detector" else 0.0, float(np.linalg.norm(headings[k])),
-                       float(ground_m[k]), float(dh_per_m[k]))
+                       float(ground_m[k]), float(dh_per_m[k]), float(along[k]))
         pid = tracker.public_id(int(keys[k]))
         recorder.add(int(keys[k]), pid, row)
         rows.append((pid, row))

@@ -51,6 +51,7 @@ class FrameRow:
     speed_mps: float = 0.0  # walking speed on the ground (0 when unknown or standing)
     ground_m: float = float("nan")  # the sole's ground distance from the camera (metric)
     dh_per_m: float = float("nan")  # the height's change per metre of moving the sole away from the camera
+    along: float = float("nan")  # |cos| between the walking direction and the line of sight (0: standing)
 
 
 @dataclass
@@ -64,6 +65,7 @@ class PersonRecord:
     speeds: array = field(default_factory=lambda: array("d"))
     ground_m: array = field(default_factory=lambda: array("d"))
     dh_per_m: array = field(default_factory=lambda: array("d"))
+    along: array = field(default_factory=lambda: array("d"))
     seen: int = 0
     max_score: float = 0.0
     first_frame: int = -1
@@ -98,6 +100,7 @@ class PersonRecord:
             self.speeds.append(row.speed_mps)
             self.ground_m.append(row.ground_m)
             self.dh_per_m.append(row.dh_per_m)
+            self.along.append(row.along)
         else:
             self.not_used[row.reason] = self.not_used.get(row.reason, 0) + 1
         self.rows.append(row.frame, row.box, row.height_m if row.used else None, row.used, row.reason)
@@ -111,6 +114,7 @@ class PersonRecord:
         self.speeds += other.speeds
         self.ground_m += other.ground_m
         self.dh_per_m += other.dh_per_m
+        self.along += other.along
         self.seen += other.seen
         self.max_score = max(self.max_score, other.max_score)
         self.first_frame = min(self.first_frame, other.first_frame)
@@ -286,7 +290,8 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
             s = summarise_height(rec.frames, rec.heights, fps, **common,
                                  step_frames_hint=step_frames(speed, float(np.median(rec.heights)), fps))
             if s.mode == "walking":  # again, with the stride's pull on the sole taken out
-                heights = stride_free_heights(rec.frames, rec.heights, rec.ground_m, rec.dh_per_m, s.step_frames)
+                heights = stride_free_heights(rec.frames, rec.heights, rec.ground_m, rec.dh_per_m, s.step_frames,
+                                              along=rec.along)
                 s = summarise_height(rec.frames, heights, fps, **common, step_frames_hint=s.step_frames)
             entry.update(height_m=s.height_m, interval_m=list(s.interval_m), sigma_m=s.sigma_m, mode=s.mode,
                          step_frames=s.step_frames, gait_dip_m=s.gait_dip_m, components_m=s.components_m)

@@ -245,7 +245,7 @@ def _gait_fit(y: np.ndarray, period: float, harmonics: int = 3, reject: float = 
 
 
 def stride_free_heights(frames, heights, ground_m, dh_per_m, period: float, search: float = 0.1,
-                        min_snr: float = 3.0) -> np.ndarray:
+                        min_snr: float = 3.0, along=None) -> np.ndarray:
     """Per-frame heights with the stride's pull on the sole taken out (walkers).
 
     The lowest point of a walker is the nearest shoe, which runs ahead of the point under the head
@@ -257,7 +257,11 @@ def stride_free_heights(frames, heights, ground_m, dh_per_m, period: float, sear
     point is moved to the swing's far end (where the foot is under the body: mid-stance) and its
     height corrected by ``dh_per_m`` times that move. A swing below ``min_snr`` times its standard
     error (a walker crossing the view, noise; 2.5 let 20 % of simulated noise-only walkers through,
-    3.5 missed a rendered walker's real swing) is left alone. Rendered walkers (32 on 24 scenes):
+    3.5 missed a rendered walker's real swing) is left alone. ``along`` (per frame, 0-1): the share
+    of the correction to make, the |cosine| between the walking direction and the line of sight:
+    the lead is along the walk, and a walker crossing the view swings instead by lifting the near
+    foot, whose far end is no mid-stance (uncorrected: 640x480 crossers of bench/speed.py went MAE
+    0.26 -> 0.42 cm, one 0.0 -> -1.7). Rendered walkers (32 on 24 scenes):
     MAE 0.51 -> 0.33 cm, a diagonal walker at 18 deg tilt +2.9 -> +0.5 cm; three harmonics of the
     swing, or an upper envelope, did worse (MAE 0.43 / 0.40)."""
     frames = np.asarray(frames, dtype=float)
@@ -267,6 +271,7 @@ def stride_free_heights(frames, heights, ground_m, dh_per_m, period: float, sear
     out = heights.copy()
     if not period or len(frames) < 12:
         return out
+    share = np.ones(len(frames)) if along is None else np.clip(np.nan_to_num(np.asarray(along, float)), 0.0, 1.0)
     order = np.argsort(frames, kind="stable")
     ok = np.isfinite(ground_m[order]) & np.isfinite(dh_per_m[order])
     idx = order[ok]
@@ -302,7 +307,7 @@ def stride_free_heights(frames, heights, ground_m, dh_per_m, period: float, sear
         if amplitude < min_snr * se:
             continue
         swing = D[:, -2:] @ beta[-2:]
-        out[part] = heights[part] + dh_per_m[part] * (amplitude - swing)
+        out[part] = heights[part] + dh_per_m[part] * (amplitude - swing) * share[part]
     return out
 
 
