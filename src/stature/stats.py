@@ -262,7 +262,8 @@ def stride_free_heights(frames, heights, ground_m, dh_per_m, period: float, sear
     the lead is along the walk, and a walker crossing the view swings instead by lifting the near
     foot, whose far end is no mid-stance (uncorrected: 640x480 crossers of bench/speed.py went MAE
     0.26 -> 0.42 cm, one 0.0 -> -1.7). Rendered walkers (32 on 24 scenes):
-    MAE 0.51 -> 0.33 cm, a diagonal walker at 18 deg tilt +2.9 -> +0.5 cm; three harmonics of the
+    MAE 0.51 -> 0.33 cm before the ``along`` scaling, a diagonal walker at 18 deg tilt +2.9 ->
+    +0.5 cm; three harmonics of the
     swing, or an upper envelope, did worse (MAE 0.43 / 0.40)."""
     frames = np.asarray(frames, dtype=float)
     heights = np.asarray(heights, dtype=float)
