@@ -401,15 +401,15 @@ def one_per_silhouette(candidates: list[Candidate]) -> list[Candidate]:
     then crowded each other into "occluded" and split the person between two tracks, frame by
     frame - rendered CCTV walkers lost most of their frames so). A silhouette with two heads (a
     pair merged) keeps every candidate: each is one of the two people."""
-    out: list[Candidate] = []
+    kept: list[Candidate] = []
     for c in sorted(candidates, key=lambda c: -c.score):
         s = c.silhouette
         reach = SAME_SILHOUETTE * max(s.height_px, 1.0)
         if s.heads <= 1 and any(o.silhouette.heads <= 1 and np.linalg.norm(o.silhouette.head - s.head) <= reach
-                                and np.linalg.norm(o.silhouette.sole - s.sole) <= reach for o in out):
+                                and np.linalg.norm(o.silhouette.sole - s.sole) <= reach for o in kept):
             continue
-        out.append(c)
-    return out
+        kept.append(c)
+    return [c for c in candidates if any(c is k for k in kept)]  # in their order: the tracker's input as before
 
 
 def clear_in_front(silhouette, others: np.ndarray, head_margin: float = 0.03, behind: float = 0.1) -> bool:
