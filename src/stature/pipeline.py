@@ -409,7 +409,8 @@ def one_per_silhouette(candidates: list[Candidate]) -> list[Candidate]:
                                 and np.linalg.norm(o.silhouette.sole - s.sole) <= reach for o in kept):
             continue
         kept.append(c)
-    return [c for c in candidates if any(c is k for k in kept)]  # in their order: the tracker's input as before
+    chosen = {id(c) for c in kept}
+    return [c for c in candidates if id(c) in chosen]  # in their order: the tracker's input as before
 
 
 def clear_in_front(silhouette, others: np.ndarray, head_margin: float = 0.03, behind: float = 0.1) -> bool:

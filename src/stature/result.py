@@ -323,18 +323,15 @@ def with_gaps_filled(rows, max_gap: int):
     """A track's rows ``(frame, box, height, used, reason)`` in frame order, with a ``not seen`` row
     (box interpolated, no height) for each frame of a gap of at most ``max_gap`` frames."""
     rows = sorted(rows, key=lambda r: r[0])
-    out = []
-    for k, row in enumerate(rows):
-        out.append(row)
-        if k + 1 == len(rows):
-            break
-        nxt = rows[k + 1]
+    out = rows[:1]
+    for row, nxt in zip(rows, rows[1:]):
         missing = nxt[0] - row[0] - 1
         if 0 < missing <= max_gap:
             a, b = np.asarray(row[1], float), np.asarray(nxt[1], float)
             for j in range(1, missing + 1):
                 box = a + (b - a) * j / (missing + 1)
                 out.append((row[0] + j, [round(float(v), 1) for v in box], None, False, "not seen"))
+        out.append(nxt)
     return out
 
 
