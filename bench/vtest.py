@@ -11,6 +11,12 @@ frame, height, the track ids joined into them).
 
 ``--draw`` writes every ``--every``-th frame with each reported person's box and id to the
 folder (PNG), for checking by eye that each person is one person.
+
+``--truth tests/data/vtest_people.json`` scores identity against people labelled by eye on every
+10th frame (their boxes, who is who judged by clothes through crossings; see tests/data/README.md)
+by the held-out test's rule: in each labelled frame a person's box goes to the reported box of
+highest overlap (IoU >= 0.3), each reported id to one person at most (largest counts first), and a
+person is matched when one id holds more than half of their labelled frames.
 """
 
 from __future__ import annotations
@@ -102,6 +108,36 @@ def draw(result: dict, video: str, folder: str, every: int) -> None:
         cv2.imwrite(os.path.join(folder, f"{index:04d}.png"), frame)
 
 
+def truth_as_rendered(labels: dict) -> dict:
+    """The by-eye labels in bench/cctv.py's truth shape (people, frames with box_px), for its
+    matching; heights unknown (NaN)."""
+    ids = {name: k for k, name in enumerate(sorted(labels["persons"]))}
+    frames = [{"frame": int(f), "people": [{"id": ids[p["person"]], "box_px": p["box"]} for p in people]}
+              for f, people in sorted(labels["frames"].items(), key=lambda kv: int(kv[0]))]
+    return {"people": [{"id": k, "standing_height_m": float("nan"), "name": name} for name, k in ids.items()],
+            "frames": frames, "fps": 1.0 / labels.get("every", 10)}
+
+
+def identity_report(result: dict, labels: dict) -> str:
+    from cctv import match_people
+
+    truth = truth_as_rendered(labels)
+    rows = match_people(result, truth)
+    names = {p["id"]: p["name"] for p in truth["people"]}
+    matched = sum(r["matched"] for r in rows)
+    reported = len(result["people"]) + len(result.get("unmeasured", []))
+    lines = [f"identity vs by-eye labels: matched {matched} of {len(rows)} people (one id over > half of their "
+             f"labelled frames), {reported} people reported",
+             f"{'person':>7} {'frames':>6} {'id':>4} {'share':>5} {'height':>7}  other ids  description"]
+    for r in rows:
+        h = "-" if r["height_m"] is None else f"{r['height_m']:.3f}"
+        rid = "-" if r["reported_id"] is None else str(r["reported_id"])
+        lines.append(f"{names[r['truth_id']]:>7} {r['visible_frames']:>6} {rid:>4} {r['share']:5.2f} {h:>7}  "
+                     f"{' '.join(map(str, r['other_ids'][:5])):<12} {labels['persons'][names[r['truth_id']]][:60]}"
+                     + ("" if r["matched"] else "  UNMATCHED"))
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--video", default=None, help="default: vtest.avi as fetched by tests/_real_media.py")
@@ -111,6 +147,7 @@ def main(argv=None) -> int:
     ap.add_argument("--draw", default=None, help="folder for annotated frames")
     ap.add_argument("--every", type=int, default=25, help="frames between annotated frames")
     ap.add_argument("--json", default=None, help="also write the result here")
+    ap.add_argument("--truth", default=None, help="by-eye identity labels (tests/data/vtest_people.json) to score")
     args = ap.parse_args(argv)
     if args.video is None:
         from _real_media import vtest_path
@@ -124,6 +161,9 @@ def main(argv=None) -> int:
             save(measurer, args.save)
     result = measurer.result("vtest.avi")
     print(report(result))
+    if args.truth:
+        with open(args.truth, encoding="utf-8") as f:
+            print(identity_report(result, json.load(f)))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f)

@@ -8,7 +8,7 @@ RESULT.json (keys other tools rely on; more may be added)::
                  "frames" (frames used), "frames_seen", "frames_not_used": {reason: count},
                  "mode", "step_frames", "gait_dip_m", "components_m"}],
      "per_frame": [{"frame", "id", "box": [x0, y0, x1, y1], "height_m" (null when not used),
-                    "used", "reason"}],
+                    "used", "reason"}]  (the unmeasured people's rows too: where they were),
      "unmeasured": [tracks of people seen but never measurable: as people, height_m null],
      "frames_not_used": {reason: count}, "timing_ms": {stage: mean ms per frame}}
 
@@ -306,7 +306,7 @@ def build_result(video: str, frames: int, fps: float, image_size, method: str, r
                  unmeasured: list[dict] | None = None, max_gap: int = 0) -> dict:
     per_frame = []
     totals: dict[str, int] = {}
-    for person in people:
+    for person in people + (unmeasured or []):  # where everyone was, with a height or not
         rec = records[person["id"]]
         for reason, n in rec.not_used.items():
             totals[reason] = totals.get(reason, 0) + n
