@@ -108,32 +108,61 @@ def draw(result: dict, video: str, folder: str, every: int) -> None:
         cv2.imwrite(os.path.join(folder, f"{index:04d}.png"), frame)
 
 
-def truth_as_rendered(labels: dict) -> dict:
+MIN_PERSON_PX = 50  # the held-out real test's people are 50-110 px tall (median box height)
+
+
+def truth_as_rendered(labels: dict, split_exits: bool = True) -> dict:
     """The by-eye labels in bench/cctv.py's truth shape (people, frames with box_px), for its
-    matching; heights unknown (NaN)."""
-    ids = {name: k for k, name in enumerate(sorted(labels["persons"]))}
-    frames = [{"frame": int(f), "people": [{"id": ids[p["person"]], "box_px": p["box"]} for p in people]}
+    matching; heights unknown (NaN). ``split_exits``: a person who leaves the view and comes back
+    is a new person (``A01#2``), as a tracking ground truth counts them."""
+    every = int(labels.get("every", 10))
+    seen: dict[str, list[int]] = {}
+    for f, people in labels["frames"].items():
+        for p in people:
+            seen.setdefault(p["person"], []).append(int(f))
+    segment: dict[tuple[str, int], str] = {}
+    for name, frames in seen.items():
+        part = 1
+        for k, f in enumerate(sorted(frames)):
+            if k and f - prev > every and split_exits:
+                part += 1
+            segment[name, f] = name if part == 1 else f"{name}#{part}"
+            prev = f
+    names = sorted(set(segment.values()))
+    ids = {name: k for k, name in enumerate(names)}
+    frames = [{"frame": int(f), "people": [{"id": ids[segment[p["person"], int(f)]], "box_px": p["box"]} for p in people]}
               for f, people in sorted(labels["frames"].items(), key=lambda kv: int(kv[0]))]
-    return {"people": [{"id": k, "standing_height_m": float("nan"), "name": name} for name, k in ids.items()],
-            "frames": frames, "fps": 1.0 / labels.get("every", 10)}
+    tall: dict[str, list[float]] = {}
+    for f, people in labels["frames"].items():
+        for p in people:
+            tall.setdefault(segment[p["person"], int(f)], []).append(p["box"][3] - p["box"][1])
+    return {"people": [{"id": ids[n], "standing_height_m": float("nan"), "name": n,
+                        "median_px": float(np.median(tall[n]))} for n in names],
+            "frames": frames, "fps": 1.0 / every}
 
 
 def identity_report(result: dict, labels: dict) -> str:
     from cctv import match_people
 
-    truth = truth_as_rendered(labels)
-    rows = match_people(result, truth)
-    names = {p["id"]: p["name"] for p in truth["people"]}
-    matched = sum(r["matched"] for r in rows)
     reported = len(result["people"]) + len(result.get("unmeasured", []))
-    lines = [f"identity vs by-eye labels: matched {matched} of {len(rows)} people (one id over > half of their "
-             f"labelled frames), {reported} people reported",
-             f"{'person':>7} {'frames':>6} {'id':>4} {'share':>5} {'height':>7}  other ids  description"]
+    lines = []
+    for split in (False, True):
+        truth = truth_as_rendered(labels, split_exits=split)
+        rows = match_people(result, truth)
+        names = {p["id"]: p["name"] for p in truth["people"]}
+        matched = sum(r["matched"] for r in rows)
+        big = [r for r in rows if truth["people"][r["truth_id"]]["median_px"] >= MIN_PERSON_PX]
+        lines.append(f"identity vs by-eye labels ({'a person leaving and coming back is a new one' if split else 'people'}): "
+                     f"matched {matched} of {len(rows)} (one id over > half of their labelled frames), "
+                     f"{sum(r['matched'] for r in big)} of the {len(big)} at least {MIN_PERSON_PX} px tall; "
+                     f"{reported} people reported")
+    lines.append(f"{'person':>7} {'frames':>6} {'id':>4} {'share':>5} {'height':>7}  {'other ids':<14} description")
     for r in rows:
+        name = names[r["truth_id"]]
         h = "-" if r["height_m"] is None else f"{r['height_m']:.3f}"
         rid = "-" if r["reported_id"] is None else str(r["reported_id"])
-        lines.append(f"{names[r['truth_id']]:>7} {r['visible_frames']:>6} {rid:>4} {r['share']:5.2f} {h:>7}  "
-                     f"{' '.join(map(str, r['other_ids'][:5])):<12} {labels['persons'][names[r['truth_id']]][:60]}"
+        lines.append(f"{name:>7} {r['visible_frames']:>6} {rid:>4} {r['share']:5.2f} {h:>7}  "
+                     f"{' '.join(map(str, r['other_ids'][:5])):<14} {labels['persons'][name.split('#')[0]][:50]}"
                      + ("" if r["matched"] else "  UNMATCHED"))
     return "\n".join(lines)
 

@@ -294,6 +294,28 @@ def test_short_gaps_in_a_track_get_interpolated_rows():
     assert out[2][1] == [2.0, 0.0, 12.0, 20.0] and out[2][2] is None and out[2][4] == "not seen" and not out[2][3]
 
 
+def test_a_short_track_inside_the_view_is_a_fragment_not_a_person():
+    """Seen for less than the fragment time and appearing or vanishing mid-view: a piece of someone
+    tracked under another id. The same at the image's side, from the first frame or to the last,
+    or seen for longer, is a person."""
+    from stature.result import is_fragment
+
+    def record(frames, first_box, last_box):
+        rec = PersonRecord(seen=len(frames), first_frame=frames[0], last_frame=frames[-1])
+        for f in frames:
+            rec.rows.append(f, first_box if f == frames[0] else last_box, 1.7, True, "")
+        return rec
+
+    size, mid, side = (640, 480), [300, 100, 340, 200], [610, 100, 639, 200]
+    short = list(range(100, 120))
+    assert is_fragment(record(short, mid, mid), 30, size, last_frame=500)
+    assert is_fragment(record(short, side, mid), 30, size, last_frame=500)  # came in, vanished mid-view
+    assert not is_fragment(record(short, side, side), 30, size, last_frame=500)  # a short visit at the side
+    assert not is_fragment(record(list(range(0, 20)), mid, side), 30, size, last_frame=500)  # there from the start
+    assert not is_fragment(record(list(range(481, 500)), side, mid), 30, size, last_frame=500)  # to the end
+    assert not is_fragment(record(list(range(100, 140)), mid, mid), 30, size, last_frame=500)  # seen long enough
+
+
 def test_two_detector_boxes_on_one_person_are_one_candidate():
     """The detector's second box on one walker (shifted half a body sideways) finds the same
     silhouette: one candidate stays (the surer). A merged pair (two heads) keeps both boxes."""

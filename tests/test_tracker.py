@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from stature.tracker import SPLIT_STRIKES, UNMATCHED, Tracker, box_iou, overlap_ratio
+from stature.tracker import EXIT_MARGIN, SPLIT_STRIKES, UNMATCHED, Tracker, at_image_side, box_iou, overlap_ratio
 
 
 def _person(x_m, y_m, height_px=None):
@@ -113,6 +113,32 @@ def test_fragments_of_one_walker_are_joined():
     assert [tr.id for tr in t.finish()] == [1, 2, 3]
     assert t.fragments(max_gap=15) == {2: 1}
     assert t.fragments(max_gap=5) == {}
+
+
+def test_someone_who_walked_out_of_view_and_back_is_a_new_person():
+    """Out at the image's right side and in again there 10 frames later: two people (ground truths
+    count them so, and a look-alike could be anyone); the same gap inside the view is joined."""
+    out_and_back = [[_person(1.0 + 0.05 * f, 5)] for f in range(40)] + [[] for _ in range(10)] + \
+                   [[_person(3.0 - 0.05 * f, 5)] for f in range(20)]
+    t = Tracker(min_hits=2, max_gap=3)
+    _run(t, out_and_back)
+    assert [tr.id for tr in t.finish()] == [1, 2]
+    assert t.tracks == [] and t.ended[0].box[2] >= 640 * (1 - EXIT_MARGIN)  # last seen at the side
+    assert t.fragments(max_gap=15) == {2: 1}  # without the image's size: one person
+    assert t.fragments(max_gap=15, frame_size=(640, 480)) == {}
+    hidden = Tracker(min_hits=2, max_gap=3)  # the walker of the test above, hidden mid-view
+    _run(hidden, [[_person(-1.0 + 0.05 * f, 5)] for f in range(20)] + [[] for _ in range(10)]
+         + [[_person(-1.0 + 0.05 * f, 5)] for f in range(30, 50)])
+    hidden.finish()
+    assert hidden.fragments(max_gap=15, frame_size=(640, 480)) == {2: 1}
+
+
+def test_boxes_at_the_image_sides():
+    size = (640, 480)
+    assert at_image_side([0, 100, 40, 200], size) and at_image_side([600, 100, 639, 200], size)
+    assert at_image_side([300, 380, 340, 479], size)  # bottom
+    assert at_image_side([300, 2, 340, 100], size) and not at_image_side([300, 2, 340, 100], size, top=False)
+    assert not at_image_side([300, 100, 340, 200], size)
 
 
 # ---------------------------------------------------------------------- appearance and fragments

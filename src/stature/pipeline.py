@@ -33,7 +33,8 @@ from .candidates import Candidate, detector_tiles, motion_blobs, start_detecting
 from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import background_and_unseen, enlarge_boxes, make_motion, noise_variance
-from .result import FrameRow, Recorder, build_result, fragment_heights, join_fragments, summarise_people
+from .result import (FrameRow, Recorder, build_result, fragment_heights, is_fragment, join_fragments,
+                     summarise_people)
 from .silhouette import locate_person
 from .tracker import Tracker, box_iou, overlap_ratio, torso_colours
 from .video import VideoSource
@@ -62,6 +63,9 @@ class MeasureOptions:
     min_hits: int = 3
     max_gap_s: float = 1.0
     min_seen_s: float = 1.0  # a track seen for less time is no person (flicker, a part of someone)
+    # ... nor one seen for less than this that appears or vanishes in the middle of the view
+    # (people come in and go out at the image's sides): a piece of someone tracked under another id
+    fragment_s: float = 3.0
     # a person usable in fewer frames than this gets no height: a few frames of someone mostly
     # hidden or in a crowd are as likely a piece of a neighbour (vtest.avi at 10 fps: the people
     # of 5 frames or fewer were pieces of others, one read 2.07 m; 1 s, i.e. 25 frames at 25 fps,
@@ -205,7 +209,7 @@ class HeightMeasurer:
         joined = self.tracker.fragments(max_gap=round(opts.join_gap_s * fps), max_step=max_step,
                                         heights=fragment_heights(self.recorder.people),
                                         blind_gap=round(opts.join_blind_gap_s * fps),
-                                        dark_gap=round(opts.join_dark_gap_s * fps))
+                                        dark_gap=round(opts.join_dark_gap_s * fps), frame_size=self.size)
         records, tracks = join_fragments(self.recorder.people, joined)
         people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score,
                                   min_used=opts.min_used)
@@ -216,6 +220,8 @@ class HeightMeasurer:
             tracks = {pid: [t for k in ids for t in track_ids.get(k, [k])] for pid, ids in merged.items()}
             people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score,
                                       min_used=opts.min_used)
+        fragment = round(opts.fragment_s * fps)
+        people = [p for p in people if not is_fragment(records[p["id"]], fragment, self.size, self.n_frames - 1)]
         # a track never measurable (always occluded, cut by the edge...) is no height to report:
         # listed apart, so `people` holds only people with a height
         measured = [p for p in people if p["height_m"] is not None]

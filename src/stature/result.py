@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .stats import stride_free_heights, summarise_height
+from .tracker import at_image_side
 
 CSV_COLUMNS = ("frame", "id", "x0", "y0", "x1", "y1", "head_x", "head_y", "sole_x", "sole_y", "height_m", "used", "reason")
 REASONS = ("cut by edge", "out of calibrated range", "occluded", "not upright", "implausible")
@@ -224,6 +225,24 @@ def is_phantom(record: PersonRecord, min_seen: int, min_score: float) -> bool:
     """A confirmed track that still is not a person: seen too briefly, or never recognised as a
     person by the detector (a moving blob only)."""
     return record.seen < min_seen or record.max_score < min_score
+
+
+EDGE_FRAMES = 2  # a track starting or ending this close to the video's start or end was there all along
+
+
+def is_fragment(record: PersonRecord, min_seen: int, frame_size, last_frame: int) -> bool:
+    """A track seen in fewer than ``min_seen`` frames that appears or vanishes in the middle of the
+    view, away from the image's sides (``frame_size`` (w, h)) and from the video's start and end
+    (``last_frame``): people come into view and leave it at the sides, so this is a piece of
+    someone tracked under another id (lost in a crowd for a moment), not a person of its own.
+    (A short visit at the side of the view, or someone there from the first frame, is a person.)"""
+    if record.seen >= min_seen or not len(record.rows):
+        return False
+    rows = sorted(record.rows, key=lambda r: r[0])
+    (first, first_box, *_), (last, last_box, *_) = rows[0], rows[-1]
+    appears = first > EDGE_FRAMES and not at_image_side(first_box, frame_size)
+    vanishes = last < last_frame - EDGE_FRAMES and not at_image_side(last_box, frame_size)
+    return appears or vanishes
 
 
 STEP_PER_HEIGHT = 0.38  # a walker's step length over their height (0.36-0.45 in gait studies)

@@ -36,11 +36,14 @@ BOX_MATCH_REACH = 2.0  # ... may be this many gates from its predicted position
 BOX_JOIN_GAP = 3  # fragments: a track starting within so many frames of an end ...
 BOX_JOIN_IOU = 0.3  # ... over the end's last box this much (IoU) is within reach
 MIN_LOOKS = 5  # usable frames a track needs before its look is trusted (matching, splitting)
-SPLIT_LOOK_DISTANCE = 0.5  # a detection further from a track's recent or first look (appearance.distance) ...
+SPLIT_LOOK_DISTANCE = 0.4  # a detection further from a track's recent or first look (appearance.distance) ...
+# (0.5 let vtest.avi's jeans man's track go on with the man beside him, 0.37-0.46 apart)
 SPLIT_STRIKES = 5  # ... on so many usable frames in a row is someone else: the track is split
 MAX_LOOK_DISTANCE = 0.35  # fragments: colour histograms further apart (appearance.distance) are other people
 MAX_JOIN_COST = 2.0  # fragments: the most a join may cost (squared reach, look, height shares + gap share)
 UNSEEN_LOOK = 0.5  # fragments: the appearance cost of a track never seen apart from others
+EXIT_MARGIN = 0.02  # fragments: a track last seen this close to the image's side (share of its width) ...
+EXIT_GAP = 3  # ... and not picked up again within so many frames left the view: someone coming back is a new person
 COLOURED_TOP = 0.25  # fragments: a torso with this share of coloured pixels is told apart by its histogram
 _INFEASIBLE = 1e6
 
@@ -189,7 +192,8 @@ class Tracker:
 
     def fragments(self, max_gap: int, max_step: float | None = None, heights: dict | None = None,
                   max_height_difference: float = 0.08, max_look_distance: float = MAX_LOOK_DISTANCE,
-                  blind_gap: int | None = None, dark_gap: int | None = None) -> dict[int, int]:
+                  blind_gap: int | None = None, dark_gap: int | None = None,
+                  frame_size: tuple[int, int] | None = None) -> dict[int, int]:
         """After :meth:`finish`: ``{id: earlier id}`` for confirmed tracks that continue an earlier
         one (a person lost for longer than the tracker's ``max_gap``, e.g. a long occlusion or a
         group, or picked up afresh while their old track still coasted: up to MAX_JOIN_OVERLAP
@@ -204,7 +208,11 @@ class Tracker:
           ``dark_gap`` frames, and where either was never seen apart from others, the torso
           colours must agree and the gap be at most ``blind_gap`` frames (defaults ``max_gap``);
         - is as tall, where ``heights`` (``{id: metres}``) knows both: within
-          ``max_height_difference``.
+          ``max_height_difference``;
+        - does not follow a track that left the view: with ``frame_size`` (w, h), one last seen
+          within EXIT_MARGIN of the image's left, right or bottom side and not picked up within
+          EXIT_GAP frames walked out (someone who comes back is counted as a new person, as
+          tracking ground truths count them; telling them apart from a look-alike is guesswork).
 
         Ends and starts are paired by one global assignment (Hungarian) on the sum of the squares
         of the reach used and of the appearance and height differences (each a share of its
@@ -219,9 +227,12 @@ class Tracker:
         dark_gap = max_gap if dark_gap is None else int(dark_gap)
         cost = np.full((len(done), len(done)), _INFEASIBLE)
         for i, a in enumerate(done):
+            exited = frame_size is not None and at_image_side(a.box, frame_size, top=False)
             for j, b in enumerate(done):
                 gap = b.first_frame - a.last_frame
                 if gap < -MAX_JOIN_OVERLAP or gap > max_gap or b.first_frame <= a.first_frame:
+                    continue
+                if exited and gap > EXIT_GAP:
                     continue
                 looks, seen = self._look_difference(a, b, max_look_distance)
                 if looks is None or gap > {"seen": max_gap, "dark": dark_gap, "unseen": blind_gap}[seen]:
@@ -416,6 +427,15 @@ class Tracker:
 
 
 # ---------------------------------------------------------------------- box geometry (pure)
+def at_image_side(box, frame_size, top: bool = True, margin: float = EXIT_MARGIN) -> bool:
+    """Does a box (xyxy) touch a side of the image (within ``margin`` of its width)? ``top``: the
+    top side counts too (where people walk out of view it does not: it is the far distance,
+    where they shrink away rather than leave)."""
+    w, h = frame_size
+    pad = margin * w
+    return bool(box[0] <= pad or box[2] >= w - pad or box[3] >= h - pad or (top and box[1] <= pad))
+
+
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """IoU matrix (len(a), len(b)) of xyxy boxes."""
     inter, area_a, area_b = _intersection_and_areas(a, b)
