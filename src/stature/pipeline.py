@@ -229,7 +229,7 @@ class HeightMeasurer:
         return build_result(video, self.n_frames, fps, self.size, self.meter.method,
                             self.meter.rule if self.meter.method == "rule" else None, opts.motion, measured, records,
                             self.timer.per_frame_ms(self.n_frames), unmeasured=unmeasured,
-                            max_gap=self.tracker.max_gap)
+                            max_gap=max(self.tracker.max_gap, round(opts.join_gap_s * fps)))
 
     def person_now(self, person_id: int) -> dict | None:
         """A confirmed person's summary so far (as in RESULT.json's people, this track alone);

@@ -14,9 +14,10 @@ RESULT.json (keys other tools rely on; more may be added)::
 
 Reasons a person's frame is not used: ``cut by edge``, ``out of calibrated range``,
 ``occluded``, ``not upright``, ``implausible`` (a failed measurement); and in ``per_frame`` only,
-``not seen``: a frame of a short gap (up to ``max_gap_s``, the tracker's patience) in which the
-person was not found (hidden, missed by the detector), their box interpolated between the frames
-around it, so that each person's rows cover their time in view.
+``not seen``: a frame of a gap (up to ``max_gap_s``, the tracker's patience, or between two
+fragments of one person joined after the video, up to ``join_gap_s``) in which the person was not
+found (hidden, missed by the detector), their box interpolated between the frames around it, so
+that each person's rows cover their time in view.
 """
 
 from __future__ import annotations

@@ -39,7 +39,8 @@ MIN_LOOKS = 5  # usable frames a track needs before its look is trusted (matchin
 SPLIT_LOOK_DISTANCE = 0.4  # a detection further from a track's recent or first look (appearance.distance) ...
 # (0.5 let vtest.avi's jeans man's track go on with the man beside him, 0.37-0.46 apart)
 SPLIT_STRIKES = 5  # ... on so many usable frames in a row is someone else: the track is split
-MAX_LOOK_DISTANCE = 0.35  # fragments: colour histograms further apart (appearance.distance) are other people
+MAX_LOOK_DISTANCE = 0.45  # fragments: colour histograms further apart (appearance.distance) are other people
+# (vtest.avi: one person's looks across a gap 0.20-0.33 apart, and up to 0.43 where one end was in a group)
 MAX_JOIN_COST = 2.0  # fragments: the most a join may cost (squared reach, look, height shares + gap share)
 UNSEEN_LOOK = 0.5  # fragments: the appearance cost of a track never seen apart from others
 EXIT_MARGIN = 0.02  # fragments: a track last seen this close to the image's side (share of its width) ...
