@@ -65,7 +65,9 @@ class MeasureOptions:
     min_seen_s: float = 1.0  # a track seen for less time is no person (flicker, a part of someone)
     # ... nor one seen for less than this that appears or vanishes in the middle of the view
     # (people come in and go out at the image's sides): a piece of someone tracked under another id
-    fragment_s: float = 3.0
+    # (vtest.avi: 3 s 29 people reported, 3.5 s 27, 4 s 24 but a rendered walker crossing a 7 s
+    # video was lost, picked up mid-view after a crossing)
+    fragment_s: float = 3.5
     # a person usable in fewer frames than this gets no height: a few frames of someone mostly
     # hidden or in a crowd are as likely a piece of a neighbour (vtest.avi at 10 fps: the people
     # of 5 frames or fewer were pieces of others, one read 2.07 m; 1 s, i.e. 25 frames at 25 fps,
