@@ -316,6 +316,32 @@ def test_a_short_track_inside_the_view_is_a_fragment_not_a_person():
     assert not is_fragment(record(list(range(100, 140)), mid, mid), 30, size, last_frame=500)  # seen long enough
 
 
+def test_two_walking_side_by_side_keep_their_sides():
+    """Two people beside each other for 6 s (10 fps), the left one's track holding the right one's
+    box in some unused frames (the tracks traded the detector's boxes): those boxes go back. A used
+    row keeps its box (its height is that person's); two people crossing (each on either side half
+    the time) are left alone."""
+    from stature.result import untangle_pairs
+
+    def walk(xs, used=()):
+        rec = PersonRecord(seen=len(xs), first_frame=0, last_frame=len(xs) - 1)
+        for f, x in enumerate(xs):
+            rec.rows.append(f, [x - 12, 100, x + 12, 180], 1.7 if f in used else None, f in used,
+                            "" if f in used else "occluded")
+        return rec
+
+    left, right = [300.0 + 2 * f for f in range(60)], [330.0 + 2 * f for f in range(60)]
+    traded = {10, 11, 12, 40, 41}
+    a = walk([right[f] if f in traded else left[f] for f in range(60)], used={41})
+    b = walk([left[f] if f in traded else right[f] for f in range(60)])
+    people = {1: a, 2: b}
+    assert untangle_pairs(people, [1, 2], fps=10.0) == 4  # frame 41: a's row measured, left as it was
+    xa = [(r[1][0] + r[1][2]) / 2 for r in a.rows]
+    assert all(xa[f] == left[f] for f in range(60) if f != 41) and xa[41] == right[41]
+    crossing = {1: walk(left[:30] + right[30:]), 2: walk(right[:30] + left[30:])}
+    assert untangle_pairs(crossing, [1, 2], fps=10.0) == 0
+
+
 def test_two_detector_boxes_on_one_person_are_one_candidate():
     """The detector's second box on one walker (shifted half a body sideways) finds the same
     silhouette: one candidate stays (the surer). A merged pair (two heads) keeps both boxes."""

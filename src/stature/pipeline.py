@@ -34,7 +34,7 @@ from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import background_and_unseen, enlarge_boxes, make_motion, noise_variance
 from .result import (FrameRow, Recorder, build_result, fragment_heights, is_fragment, join_fragments,
-                     summarise_people)
+                     summarise_people, untangle_pairs)
 from .silhouette import locate_person
 from .tracker import Tracker, box_iou, overlap_ratio, torso_colours
 from .video import VideoSource
@@ -226,6 +226,7 @@ class HeightMeasurer:
         people = [p for p in people if not is_fragment(records[p["id"]], fragment, self.size, self.n_frames - 1)]
         # a track never measurable (always occluded, cut by the edge...) is no height to report:
         # listed apart, so `people` holds only people with a height
+        untangle_pairs(records, [p["id"] for p in people], fps)  # people walking side by side keep their sides
         measured = [p for p in people if p["height_m"] is not None]
         unmeasured = [p for p in people if p["height_m"] is None]
         return build_result(video, self.n_frames, fps, self.size, self.meter.method,

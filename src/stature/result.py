@@ -228,6 +228,49 @@ def is_phantom(record: PersonRecord, min_seen: int, min_score: float) -> bool:
     return record.seen < min_seen or record.max_score < min_score
 
 
+PAIR_TOGETHER_S = 3.0  # two people side by side for this long walk together ...
+PAIR_SIDE_SHARE = 0.6  # ... when one is on the same side of the other in this share of those frames
+
+
+def untangle_pairs(people: dict[int, PersonRecord], ids, fps: float) -> int:
+    """People walking side by side keep their sides: for two people beside each other (box centres
+    within 1.5 box widths, feet level) for PAIR_TOGETHER_S or more, mostly one on the left, the
+    frames where the boxes say the other way round (the detector's boxes on a pair straddle them,
+    and the two tracks trade them) get their boxes swapped - rows that measured nobody only
+    (occluded, not seen: a used row's height stays with its person). Returns the rows swapped."""
+    ids = [i for i in ids if i in people and len(people[i].rows)]
+    at = {i: {f: k for k, f in enumerate(people[i].rows.frames)} for i in ids}
+    need, swapped = PAIR_TOGETHER_S * fps, 0
+    for n, p in enumerate(ids):
+        for q in ids[n + 1:]:
+            common = sorted(at[p].keys() & at[q].keys())
+            if len(common) < need:
+                continue
+            rp, rq = people[p].rows, people[q].rows
+            kp = np.array([at[p][f] for f in common])
+            kq = np.array([at[q][f] for f in common])
+            bp = np.array([rp.boxes[4 * k:4 * k + 4] for k in kp], float)
+            bq = np.array([rq.boxes[4 * k:4 * k + 4] for k in kq], float)
+            width = 0.5 * (bp[:, 2] - bp[:, 0] + bq[:, 2] - bq[:, 0])
+            tall = 0.5 * (bp[:, 3] - bp[:, 1] + bq[:, 3] - bq[:, 1])
+            dx = 0.5 * (bp[:, 0] + bp[:, 2] - bq[:, 0] - bq[:, 2])
+            beside = (np.abs(dx) < 1.5 * width) & (np.abs(bp[:, 3] - bq[:, 3]) < 0.15 * tall)
+            sided = beside & (np.abs(dx) >= 0.3 * width)
+            if beside.sum() < need or not sided.any():
+                continue
+            side = np.sign(dx[sided].sum())
+            if np.mean(np.sign(dx[sided]) == side) < PAIR_SIDE_SHARE:
+                continue  # they change sides: not walking together (or crossing)
+            for j in np.flatnonzero(sided & (np.sign(dx) == -side)):
+                a, b = int(kp[j]), int(kq[j])
+                if rp.used[a] or rq.used[b]:
+                    continue
+                box_a, box_b = rp.boxes[4 * a:4 * a + 4], rq.boxes[4 * b:4 * b + 4]
+                rp.boxes[4 * a:4 * a + 4], rq.boxes[4 * b:4 * b + 4] = box_b, box_a
+                swapped += 1
+    return swapped
+
+
 EDGE_FRAMES = 2  # a track starting or ending this close to the video's start or end was there all along
 
 
