@@ -316,6 +316,28 @@ def test_a_short_track_inside_the_view_is_a_fragment_not_a_person():
     assert not is_fragment(record(list(range(100, 140)), mid, mid), 30, size, last_frame=500)  # seen long enough
 
 
+def test_frames_that_disagree_by_decimetres_give_no_height():
+    """Someone measured 1.70 m in some frames and 2.2-2.6 m in others (two people merged): no
+    height, listed with how inconsistent; the same person measured consistently has one."""
+    from stature.result import MAX_SIGMA_M, summarise_people
+
+    def record(heights):
+        rec = PersonRecord(seen=len(heights), max_score=0.9, first_frame=0, last_frame=len(heights) - 1)
+        for f, h in enumerate(heights):
+            for name, v in (("frames", f), ("heights", h), ("m_per_px", 0.02), ("calibration_sigma", 0.005),
+                            ("speeds", 0.0), ("ground_m", 10.0), ("dh_per_m", 0.0), ("along", 0.0)):
+                getattr(rec, name).append(v)
+        return rec
+
+    rng = np.random.default_rng(3)
+    good = record(list(1.70 + 0.01 * rng.standard_normal(20)))
+    merged = record([1.68, 1.71] + [2.37, 2.40, 2.49, 2.58, 2.22, 2.49, 2.48])
+    out = {p["id"]: p for p in summarise_people({1: good, 2: merged}, {1: [1], 2: [2]}, fps=10.0, min_seen=5,
+                                                 min_used=5)}
+    assert abs(out[1]["height_m"] - 1.70) < 0.01 and out[1]["sigma_m"] < MAX_SIGMA_M
+    assert out[2]["height_m"] is None and out[2]["inconsistent_m"] > MAX_SIGMA_M
+
+
 def test_two_walking_side_by_side_keep_their_sides():
     """Two people beside each other for 6 s (10 fps), the left one's track holding the right one's
     box in some unused frames (the tracks traded the detector's boxes): those boxes go back. A used

@@ -61,13 +61,19 @@ class MeasureOptions:
     # frames wider than MOTION_FULL_WIDTH; 1: full size); the background stays full size
     motion_scale: float = 0.0
     min_hits: int = 3
-    max_gap_s: float = 1.0
+    max_gap_s: float = 1.0  # a track coasts this long through missed frames ...
+    # ... and over at least so many: the detector misses a person a few frames in a row whatever
+    # the frame rate (vtest.avi at 7 fps, 7 frames: 14 of 19 people one id, 33 reported; 10: 17, 26)
+    min_gap_frames: int = 10
     min_seen_s: float = 1.0  # a track seen for less time is no person (flicker, a part of someone)
     # ... nor one seen for less than this that appears or vanishes in the middle of the view
     # (people come in and go out at the image's sides): a piece of someone tracked under another id
     # (vtest.avi: 3 s 29 people reported, 3.5 s 27, 4 s 24 but a rendered walker crossing a 7 s
     # video was lost, picked up mid-view after a crossing)
     fragment_s: float = 3.5
+    # someone never measurable is listed (as `unmeasured`) when seen this long: less is as likely
+    # a piece of a person tracked under another id (vtest.avi at 7 fps: 3-4 s unmeasured pieces)
+    min_seen_unmeasured_s: float = 5.0
     # a person usable in fewer frames than this gets no height: a few frames of someone mostly
     # hidden or in a crowd are as likely a piece of a neighbour (vtest.avi at 10 fps: the people
     # of 5 frames or fewer were pieces of others, one read 2.07 m; 1 s, i.e. 25 frames at 25 fps,
@@ -137,7 +143,7 @@ class HeightMeasurer:
             detector = SSDLitePersonDetector(min_score=opts.min_score, precision=opts.detector_precision)
         self.detector = detector
         self.motion = make_motion(opts.motion, scale=motion_scale(self.size, opts))
-        self.tracker = Tracker(min_hits=opts.min_hits, max_gap=max(1, round(opts.max_gap_s * fps)))
+        self.tracker = Tracker(min_hits=opts.min_hits, max_gap=max(opts.min_gap_frames, round(opts.max_gap_s * fps)))
         self.recorder = Recorder(csv_path)
         self.timer = StageTimer()
         self.n_frames = 0
@@ -224,11 +230,12 @@ class HeightMeasurer:
                                       min_used=opts.min_used)
         fragment = round(opts.fragment_s * fps)
         people = [p for p in people if not is_fragment(records[p["id"]], fragment, self.size, self.n_frames - 1)]
+        untangle_pairs(records, [p["id"] for p in people], fps)  # people walking side by side keep their sides
         # a track never measurable (always occluded, cut by the edge...) is no height to report:
         # listed apart, so `people` holds only people with a height
-        untangle_pairs(records, [p["id"] for p in people], fps)  # people walking side by side keep their sides
         measured = [p for p in people if p["height_m"] is not None]
-        unmeasured = [p for p in people if p["height_m"] is None]
+        unmeasured = [p for p in people if p["height_m"] is None
+                      and p["frames_seen"] >= round(opts.min_seen_unmeasured_s * fps)]
         return build_result(video, self.n_frames, fps, self.size, self.meter.method,
                             self.meter.rule if self.meter.method == "rule" else None, opts.motion, measured, records,
                             self.timer.per_frame_ms(self.n_frames), unmeasured=unmeasured,

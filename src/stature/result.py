@@ -9,7 +9,8 @@ RESULT.json (keys other tools rely on; more may be added)::
                  "mode", "step_frames", "gait_dip_m", "components_m"}],
      "per_frame": [{"frame", "id", "box": [x0, y0, x1, y1], "height_m" (null when not used),
                     "used", "reason"}]  (the unmeasured people's rows too: where they were),
-     "unmeasured": [tracks of people seen but never measurable: as people, height_m null],
+     "unmeasured": [tracks of people seen but never measurable: as people, height_m null;
+                    "inconsistent_m" where their frames disagreed too much (1-sigma, m)],
      "frames_not_used": {reason: count}, "timing_ms": {stage: mean ms per frame}}
 
 Reasons a person's frame is not used: ``cut by edge``, ``out of calibrated range``,
@@ -228,6 +229,11 @@ def is_phantom(record: PersonRecord, min_seen: int, min_score: float) -> bool:
     return record.seen < min_seen or record.max_score < min_score
 
 
+MAX_SIGMA_M = 0.15  # a height this uncertain (1 sigma) is none: its frames disagree by decimetres
+# (vtest.avi re-encoded at 7 fps: a merged pair read 2.43 +- 0.47 m from 2 frames at 1.7 m and 7 at
+# 2.2-2.6 m; every other person there, and on vtest at 10 fps, 0.02-0.08 m)
+
+
 PAIR_TOGETHER_S = 3.0  # two people side by side for this long walk together ...
 PAIR_SIDE_SHARE = 0.6  # ... when one is on the same side of the other in this share of those frames
 
@@ -356,8 +362,11 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
                 heights = stride_free_heights(rec.frames, rec.heights, rec.ground_m, rec.dh_per_m, s.step_frames,
                                               along=rec.along)
                 s = summarise_height(rec.frames, heights, fps, **common, step_frames_hint=s.step_frames)
-            entry.update(height_m=s.height_m, interval_m=list(s.interval_m), sigma_m=s.sigma_m, mode=s.mode,
-                         step_frames=s.step_frames, gait_dip_m=s.gait_dip_m, components_m=s.components_m)
+            if s.sigma_m <= MAX_SIGMA_M:
+                entry.update(height_m=s.height_m, interval_m=list(s.interval_m), sigma_m=s.sigma_m, mode=s.mode,
+                             step_frames=s.step_frames, gait_dip_m=s.gait_dip_m, components_m=s.components_m)
+            else:  # frames that disagree by decimetres: some were two people merged, no height can be told
+                entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None, inconsistent_m=s.sigma_m)
         else:
             entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None)
         out.append(entry)
