@@ -316,6 +316,15 @@ def test_a_short_track_inside_the_view_is_a_fragment_not_a_person():
     assert not is_fragment(record(list(range(100, 140)), mid, mid), 30, size, last_frame=500)  # seen long enough
 
 
+def test_the_tracker_coasts_over_ten_frames_at_least_whatever_the_frame_rate():
+    from stature.pipeline import HeightMeasurer
+
+    cal = Calibration((640, 480), camera=Camera.from_pose((640, 480), 600, 2.0, 10.0))
+    gaps = {fps: HeightMeasurer(cal, (640, 480), fps, detector=lambda frame: None).tracker.max_gap
+            for fps in (5.0, 7.0, 10.0, 25.0)}
+    assert gaps == {5.0: 10, 7.0: 10, 10.0: 10, 25.0: 25}  # max_gap_s 1 s, min_gap_frames 10
+
+
 def test_frames_that_disagree_by_decimetres_give_no_height():
     """Someone measured 1.70 m in some frames and 2.2-2.6 m in others (two people merged): no
     height, listed with how inconsistent; the same person measured consistently has one."""
