@@ -145,6 +145,7 @@ def identity_report(result: dict, labels: dict) -> str:
     from cctv import match_people
 
     reported = len(result["people"]) + len(result.get("unmeasured", []))
+    labels = dict(labels, frames={f: v for f, v in labels["frames"].items() if int(f) < result["frames"]})
     lines = []
     for split in (False, True):
         truth = truth_as_rendered(labels, split_exits=split)

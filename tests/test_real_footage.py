@@ -129,3 +129,24 @@ def test_vtest_each_person_agrees_with_themselves(vtest_run):
     assert len(differences) >= 5, differences
     assert max(abs(d) for d in differences.values()) < 0.09, differences
     assert np.median(np.abs(list(differences.values()))) < 0.05, differences
+
+
+@pytest.mark.slow
+def test_vtest_people_labelled_by_eye_keep_one_id(vtest_run):
+    """Against who-is-who labelled by eye (tests/data/vtest_people.json, every 10th frame; someone
+    who leaves the view and comes back is a new person), by the held-out real test's rule: one id
+    over more than half of each person's labelled frames. The first 400 frames hold 11 visits: 10
+    were matched on 2026-12-15 (15 of 21 over the whole video before that session's changes)."""
+    import json
+    import sys
+
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "bench"))
+    from cctv import match_people
+    from vtest import truth_as_rendered
+
+    with open(os.path.join(os.path.dirname(__file__), "data", "vtest_people.json"), encoding="utf-8") as f:
+        labels = json.load(f)
+    labels["frames"] = {k: v for k, v in labels["frames"].items() if int(k) < N_FRAMES}
+    rows = match_people(vtest_run, truth_as_rendered(labels))
+    assert len(rows) == 11
+    assert sum(r["matched"] for r in rows) >= 8, [(r["truth_id"], r["reported_id"], round(r["share"], 2)) for r in rows]
