@@ -1,7 +1,11 @@
-"""Offline separation of person descriptors on vtest.avi against tests/data/vtest_people.json.
+"""Offline separation of person descriptors on vtest.avi against tests/data/vtest_people.json:
+how well a descriptor tells the same person (other frames) from someone else - ROC AUC over pairs
+(all, and both in dark or grey tops), distance percentiles, nearest-neighbour re-identification
+(>= 30 frames apart) - for single boxes and for 10-frame means (as the tracker averages).
 
-python bench/looks/separation.py [names...]   ("baseline": stature.appearance as it is)
-Crops (box + foreground mask from a median background) are cached in /tmp/looks/crops.pkl:
+python bench/looks/separation.py [names...]   ("baseline": stature.appearance as it is; the other
+names are the candidates in descriptors.py)
+Crops (box + foreground mask from a median background) are cached in .cache/looks/crops.pkl:
   single: every labelled box (not hidden/shared, no overlap with another labelled box)
   track:  the same boxes with the 10 frames f..f+9 (boxes interpolated to f+10), mean descriptor
 """
@@ -18,17 +22,14 @@ sys.path.insert(0, os.path.join(HERE, "..", "..", "src"))
 sys.path.insert(0, HERE)
 import json  # noqa: E402
 
-VIDEO = os.path.expanduser("~/.cache/stature-test/vtest.avi")
+sys.path.insert(0, os.path.join(HERE, "..", "..", "tests"))
+from _real_media import vtest_path  # noqa: E402
+from stature.evaluation import box_iou as iou  # noqa: E402
+
+VIDEO = vtest_path()
 TRUTH = os.path.join(HERE, "..", "..", "tests", "data", "vtest_people.json")
-CACHE = "/tmp/looks/crops.pkl"
+CACHE = os.path.join(HERE, "..", "..", ".cache", "looks", "crops.pkl")
 THRESH = 30
-
-
-def iou(a, b):
-    ix = max(0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    return inter / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
 
 
 def build():
@@ -75,6 +76,7 @@ def build():
             b = box + (nxt - box) * k / 10
             crops.append(crop(f + k, b))
         track.append((f, person, crops))
+    os.makedirs(os.path.dirname(CACHE), exist_ok=True)
     pickle.dump({"single": single, "track": track}, open(CACHE, "wb"))
 
 
