@@ -311,6 +311,8 @@ def test_a_short_track_inside_the_view_is_a_fragment_not_a_person():
     assert is_fragment(record(short, mid, mid), 30, size, last_frame=500)
     assert is_fragment(record(short, side, mid), 30, size, last_frame=500)  # came in, vanished mid-view
     assert not is_fragment(record(short, side, side), 30, size, last_frame=500)  # a short visit at the side
+    near = [60, 100, 140, 300]  # a big box lost 60 px (under its width) before the side: walked out
+    assert not is_fragment(record(short, side, near), 30, size, last_frame=500)
     assert not is_fragment(record(list(range(0, 20)), mid, side), 30, size, last_frame=500)  # there from the start
     assert not is_fragment(record(list(range(481, 500)), side, mid), 30, size, last_frame=500)  # to the end
     assert not is_fragment(record(list(range(100, 140)), mid, mid), 30, size, last_frame=500)  # seen long enough

@@ -290,9 +290,16 @@ def is_fragment(record: PersonRecord, min_seen: int, frame_size, last_frame: int
         return False
     rows = sorted(record.rows, key=lambda r: r[0])
     (first, first_box, *_), (last, last_box, *_) = rows[0], rows[-1]
-    appears = first > EDGE_FRAMES and not at_image_side(first_box, frame_size)
-    vanishes = last < last_frame - EDGE_FRAMES and not at_image_side(last_box, frame_size)
+    appears = first > EDGE_FRAMES and not _near_side(first_box, frame_size)
+    vanishes = last < last_frame - EDGE_FRAMES and not _near_side(last_box, frame_size)
     return appears or vanishes
+
+
+def _near_side(box, frame_size) -> bool:
+    """Within a box width of the image's side: a person there may be lost by the detector while
+    walking out (cut by the edge; a 1.9 m walker near a 1280x720 camera was lost 66 px, half a box
+    width, before the side)."""
+    return at_image_side(box, frame_size, reach_px=box[2] - box[0])
 
 
 STEP_PER_HEIGHT = 0.38  # a walker's step length over their height (0.36-0.45 in gait studies)

@@ -428,12 +428,12 @@ class Tracker:
 
 
 # ---------------------------------------------------------------------- box geometry (pure)
-def at_image_side(box, frame_size, top: bool = True, margin: float = EXIT_MARGIN) -> bool:
-    """Does a box (xyxy) touch a side of the image (within ``margin`` of its width)? ``top``: the
-    top side counts too (where people walk out of view it does not: it is the far distance,
-    where they shrink away rather than leave)."""
+def at_image_side(box, frame_size, top: bool = True, margin: float = EXIT_MARGIN, reach_px: float = 0.0) -> bool:
+    """Does a box (xyxy) touch a side of the image (within ``margin`` of its width, or ``reach_px``
+    if more)? ``top``: the top side counts too (where people walk out of view it does not: it is
+    the far distance, where they shrink away rather than leave)."""
     w, h = frame_size
-    pad = margin * w
+    pad = max(margin * w, float(reach_px))
     return bool(box[0] <= pad or box[2] >= w - pad or box[3] >= h - pad or (top and box[1] <= pad))
 
 
