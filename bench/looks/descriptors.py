@@ -45,6 +45,19 @@ class HueGrey(Feat):
         return v / v.sum()
 
 
+def _lab_bins(px, lb, ab, r, rel):
+    """Per pixel: the lightness bin (of ``lb``; relative to the person's median with ``rel``) and
+    the a*, b* bins (of ``ab`` each over 128 +- ``r``)."""
+    lab = px["lab"].astype(float)
+    L = lab[:, 0]
+    if rel:
+        L = np.clip((L - px["Lmed"]) / 80 + 0.5, 0, 0.999) * 256
+    li = np.minimum((L * lb / 256).astype(int), lb - 1)
+    ai = np.clip(((lab[:, 1] - 128 + r) * ab / (2 * r)).astype(int), 0, ab - 1)
+    bi = np.clip(((lab[:, 2] - 128 + r) * ab / (2 * r)).astype(int), 0, ab - 1)
+    return li, ai, bi
+
+
 class LabHist(Feat):
     """3-D L x a x b histogram; a, b over 128 +- r; L absolute or relative to the person's median L."""
 
@@ -53,13 +66,7 @@ class LabHist(Feat):
         self.size = lb * ab * ab
 
     def __call__(self, px):
-        lab = px["lab"].astype(float)
-        L = lab[:, 0]
-        if self.rel:
-            L = np.clip((L - px["Lmed"]) / 80 + 0.5, 0, 0.999) * 256
-        li = np.minimum((L * self.lb / 256).astype(int), self.lb - 1)
-        ai = np.clip(((lab[:, 1] - 128 + self.r) * self.ab / (2 * self.r)).astype(int), 0, self.ab - 1)
-        bi = np.clip(((lab[:, 2] - 128 + self.r) * self.ab / (2 * self.r)).astype(int), 0, self.ab - 1)
+        li, ai, bi = _lab_bins(px, self.lb, self.ab, self.r, self.rel)
         v = np.bincount((li * self.ab + ai) * self.ab + bi, minlength=self.size).astype(float)
         return v / v.sum()
 
@@ -72,13 +79,7 @@ class ABHistPlusL(Feat):
         self.size = lb + ab * ab
 
     def __call__(self, px):
-        lab = px["lab"].astype(float)
-        L = lab[:, 0]
-        if self.rel:
-            L = np.clip((L - px["Lmed"]) / 80 + 0.5, 0, 0.999) * 256
-        li = np.minimum((L * self.lb / 256).astype(int), self.lb - 1)
-        ai = np.clip(((lab[:, 1] - 128 + self.r) * self.ab / (2 * self.r)).astype(int), 0, self.ab - 1)
-        bi = np.clip(((lab[:, 2] - 128 + self.r) * self.ab / (2 * self.r)).astype(int), 0, self.ab - 1)
+        li, ai, bi = _lab_bins(px, self.lb, self.ab, self.r, self.rel)
         hl = np.bincount(li, minlength=self.lb).astype(float)
         hab = np.bincount(ai * self.ab + bi, minlength=self.ab * self.ab).astype(float)
         return np.concatenate([hl / hl.sum(), hab / hab.sum()]) / 2
