@@ -294,6 +294,23 @@ def test_short_gaps_in_a_track_get_interpolated_rows():
     assert out[2][1] == [2.0, 0.0, 12.0, 20.0] and out[2][2] is None and out[2][4] == "not seen" and not out[2][3]
 
 
+def test_a_gap_is_bridged_from_the_boxes_around_it_not_from_one_odd_box():
+    """A person standing still behind a sign for 30 frames: the detector's last box before the gap
+    reached far below the feet. The gap's boxes follow the median of the boxes around it."""
+    from stature.result import with_gaps_filled
+
+    still = [0.0, 0.0, 10.0, 40.0]
+    rows = [(f, still, 1.7, True, "") for f in range(0, 10)] + [(10, [0.0, 0.0, 14.0, 60.0], None, False, "occluded")]
+    rows += [(f, still, 1.7, True, "") for f in range(41, 50)]
+    out = with_gaps_filled(rows, max_gap=40)
+    gap = [r for r in out if r[4] == "not seen"]
+    assert [r[0] for r in gap] == list(range(11, 41))
+    assert all(r[1] == still for r in gap)
+    walking = [(f, [f, 0.0, f + 10.0, 40.0], 1.7, True, "") for f in (*range(0, 10), *range(20, 30))]
+    moved = {r[0]: r[1] for r in with_gaps_filled(walking, max_gap=40)}
+    assert moved[15] == [15.0, 0.0, 25.0, 40.0]  # steady motion: as from the two rows beside the gap
+
+
 def test_a_short_track_inside_the_view_is_a_fragment_not_a_person():
     """Seen for less than the fragment time and appearing or vanishing mid-view: a piece of someone
     tracked under another id. The same at the image's side, from the first frame or to the last,

@@ -398,17 +398,26 @@ def build_result(video: str, frames: int, fps: float, image_size, method: str, r
             "unmeasured": unmeasured or [], "frames_not_used": totals, "timing_ms": timing_ms}
 
 
-def with_gaps_filled(rows, max_gap: int):
+def with_gaps_filled(rows, max_gap: int, ends: int = 5):
     """A track's rows ``(frame, box, height, used, reason)`` in frame order, with a ``not seen`` row
-    (box interpolated, no height) for each frame of a gap of at most ``max_gap`` frames."""
+    (box interpolated, no height) for each frame of a gap of at most ``max_gap`` frames.
+
+    The boxes are interpolated between the median box of the last ``ends`` rows before the gap and
+    that of the first ``ends`` rows after it (those within ``2 * ends`` frames of the gap), each
+    placed at its rows' median frame (right for steady motion): one odd box at a gap's end (a
+    detector's box stretched below a sign) would tilt every box of a long gap (vtest.avi: a man
+    standing 9 s behind a sign, whose interpolated boxes then grew 25 px below his feet)."""
     rows = sorted(rows, key=lambda r: r[0])
     out = rows[:1]
-    for row, nxt in zip(rows, rows[1:]):
+    for k, (row, nxt) in enumerate(zip(rows, rows[1:])):
         missing = nxt[0] - row[0] - 1
         if 0 < missing <= max_gap:
-            a, b = np.asarray(row[1], float), np.asarray(nxt[1], float)
+            before = [r for r in rows[max(0, k + 1 - ends):k + 1] if r[0] >= row[0] - 2 * ends]
+            after = [r for r in rows[k + 1:k + 1 + ends] if r[0] <= nxt[0] + 2 * ends]
+            ta, tb = (float(np.median([r[0] for r in part])) for part in (before, after))
+            a, b = (np.median([np.asarray(r[1], float) for r in part], axis=0) for part in (before, after))
             for j in range(1, missing + 1):
-                box = a + (b - a) * j / (missing + 1)
+                box = a + (b - a) * (row[0] + j - ta) / (tb - ta)
                 out.append((row[0] + j, [round(float(v), 1) for v in box], None, False, "not seen"))
         out.append(nxt)
     return out
