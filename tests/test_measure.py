@@ -130,6 +130,28 @@ def test_cli_measure_writes_result_csv_and_table(scene_media, tmp_path, capsys):
     assert "95% interval" in capsys.readouterr().out
 
 
+@pytest.mark.slow
+def test_a_folder_of_the_frames_measures_as_the_video(scene_media, metric_run, tmp_path):
+    """A sequence shipped as images (as datasets do) gives the video's result, at the rate given."""
+    import cv2
+
+    from stature.video import VideoSource
+
+    scene, path, _ = scene_media
+    video = VideoSource(path)
+    (tmp_path / "frames").mkdir()
+    for i, frame in video.frames():
+        cv2.imwrite(str(tmp_path / "frames" / f"{i:05d}.png"), frame)
+    cal, out = tmp_path / "CAL.json", tmp_path / "RESULT.json"
+    Calibration(scene.image_size, camera=scene.camera).save(str(cal))
+    assert main(["measure", str(tmp_path / "frames"), "-c", str(cal), "-o", str(out), "-q",
+                 "--fps", str(video.info.fps)]) == 0
+    result, (expected, _, _) = json.loads(out.read_text()), metric_run
+    assert result["fps"] == expected["fps"] and result["frames"] == expected["frames"]
+    assert [(p["id"], round(p["height_m"], 6)) for p in result["people"]] == \
+        [(p["id"], round(p["height_m"], 6)) for p in expected["people"]]
+
+
 # ---------------------------------------------------------------------- refused inputs
 def _tiny_video(path, size=(64, 48), n=3):
     from stature.synth import VideoWriter

@@ -53,5 +53,48 @@ def test_bad_inputs(tmp_path):
     text.write_text("this is not a video\n" * 100)
     with pytest.raises(UserError, match="video"):
         VideoSource(str(text))
-    with pytest.raises(UserError, match="directory"):
+    with pytest.raises(UserError, match="folder without images"):
         VideoSource(str(tmp_path))
+    with pytest.raises(UserError, match="frame rate"):
+        VideoSource(str(text), fps=0.0)
+
+
+def _frames_folder(video, folder, names=lambda i: f"frame_{i + 1}.png"):
+    import cv2
+
+    folder.mkdir()
+    frames = [f for _, f in VideoSource(video).frames()]
+    for i, f in enumerate(frames):
+        cv2.imwrite(str(folder / names(i)), f)
+    (folder / "notes.txt").write_text("not a frame")
+    return frames
+
+
+@pytest.mark.parametrize("threaded", [False, True])
+def test_a_folder_of_images_reads_as_its_video_in_natural_name_order(small_video, tmp_path, threaded):
+    frames = _frames_folder(small_video, tmp_path / "seq")  # frame_1 .. frame_40: frame_10 after frame_9
+    folder = VideoSource(str(tmp_path / "seq"))
+    assert folder.info.size == (160, 120) and len(folder) == 40
+    assert folder.fps_assumed and folder.info.fps == 25.0
+    got = list(folder.frames(threaded=threaded))
+    assert [i for i, _ in got] == list(range(40))
+    assert all(np.array_equal(f, frames[i]) for i, f in got)
+    assert [i for i, _ in VideoSource(str(tmp_path / "seq")).frames(stride=7)] == [0, 7, 14, 21, 28, 35]
+    given = VideoSource(str(tmp_path / "seq"), fps=7)
+    assert given.info.fps == 7.0 and not given.fps_assumed
+    assert VideoSource(small_video, fps=7).info.fps == 7.0  # a container's wrong rate can be overridden
+
+
+@pytest.mark.parametrize("threaded", [False, True])
+def test_a_folder_with_an_odd_image_is_a_user_error_where_it_is_read(small_video, tmp_path, threaded):
+    import cv2
+
+    _frames_folder(small_video, tmp_path / "seq", names=lambda i: f"{i:03d}.jpg")
+    cv2.imwrite(str(tmp_path / "seq" / "020.jpg"), np.zeros((60, 80, 3), np.uint8))
+    with pytest.raises(UserError, match="020.jpg is 80x60, the folder's first is 160x120"):
+        for _ in VideoSource(str(tmp_path / "seq")).frames(threaded=threaded):
+            pass
+    (tmp_path / "seq" / "020.jpg").write_bytes(b"broken")
+    with pytest.raises(UserError, match="020.jpg is not an image"):
+        for _ in VideoSource(str(tmp_path / "seq")).frames(threaded=threaded):
+            pass

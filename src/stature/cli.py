@@ -65,7 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
 
     m = sub.add_parser("measure", help="measure the people in a video")
-    m.add_argument("video")
+    m.add_argument("video", help="the video, or a folder of its frames as images (JPEG, PNG, ...; in name order)")
+    m.add_argument("--fps", type=_positive_float, default=None,
+                   help="frames per second, where the video's own rate is wrong or missing (a folder of images: 25 unless given)")
     m.add_argument("--calibration", "-c", required=True, help="CAL.json from `stature calibrate`")
     m.add_argument("--output", "-o", required=True, help="where to write RESULT.json")
     m.add_argument("--csv", default=None, help="also write one row per person per frame to this CSV")

@@ -31,7 +31,7 @@ def cmd_measure(args) -> int:
     elif every is not None:
         options = replace(options, detector_every=every)
     result = measure_video(args.video, calibration, options, csv_path=args.csv,
-                           annotated_path=args.annotated, quiet=args.quiet)
+                           annotated_path=args.annotated, quiet=args.quiet, fps=getattr(args, "fps", None))
     write_json_atomic(args.output, result)
     print(format_table(result))
     if not args.quiet:

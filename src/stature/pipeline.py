@@ -20,6 +20,7 @@ results, and ``paper_like`` turns both back.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections import defaultdict
 from contextlib import contextmanager
@@ -94,10 +95,15 @@ def paper_like(options: MeasureOptions) -> MeasureOptions:
 
 def measure_video(video_path: str, calibration: Calibration, options: MeasureOptions | None = None,
                   csv_path: str | None = None, annotated_path: str | None = None, quiet: bool = True,
-                  progress=None) -> dict:
-    """Measure every person in the video; returns RESULT.json's content (see result.py)."""
+                  progress=None, fps: float | None = None) -> dict:
+    """Measure every person in the video (a file, or a folder of its frames as images); returns
+    RESULT.json's content (see result.py). ``fps``: the frame rate, where the container's is wrong
+    or missing (a folder of images: 25 unless given)."""
     opts = options or MeasureOptions()
-    source = VideoSource(video_path)
+    source = VideoSource(video_path, fps=fps)
+    if source.fps_assumed and not quiet:
+        print(f"stature: {video_path} is a folder of images: assuming {source.info.fps:g} frames per second "
+              "(give the real rate with --fps)", file=sys.stderr)
     measurer = HeightMeasurer(calibration, source.info.size, source.info.fps, opts, csv_path=csv_path)
     annotator = _annotator(annotated_path, source.info.size, source.info.fps)
     ok = False

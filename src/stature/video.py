@@ -1,7 +1,8 @@
 """Video files and streams as iterators of frames, with a progress bar on stderr.
 
 ``VideoSource`` opens a file, checks it is a readable video, and yields ``(frame_index,
-bgr_frame)``. ``StreamSource`` does the same for a live source (a camera index or an RTSP/HTTP
+bgr_frame)``; a folder of images (JPEG, PNG, BMP, TIFF: a sequence's frames, as datasets ship
+them) is read as a video of its images in natural name order (``frame_2`` before ``frame_10``). ``StreamSource`` does the same for a live source (a camera index or an RTSP/HTTP
 URL; a file is read once, as it is): it keeps only the newest frame when the reader falls behind,
 and reopens a stream that drops. Bad input raises :class:`UserError` with one line.
 """
@@ -39,16 +40,34 @@ class VideoInfo:
         return (self.width, self.height)
 
 
-class VideoSource:
-    """A video file as an iterator of ``(index, frame)``; ``len()`` is the container's count."""
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
+FOLDER_FPS = 25.0  # the frame rate of a folder of images when none is given
 
-    def __init__(self, path: str, *, what: str = "video"):
+
+def image_files(folder: str) -> list[str]:
+    """The images in ``folder`` in natural name order (digits compared as numbers)."""
+    names = [n for n in os.listdir(folder) if n.lower().endswith(IMAGE_SUFFIXES) and not n.startswith(".")]
+    key = lambda n: [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", n)]  # noqa: E731
+    return [os.path.join(folder, n) for n in sorted(names, key=key)]
+
+
+class VideoSource:
+    """A video file, or a folder of images, as an iterator of ``(index, frame)``; ``len()`` is the
+    container's count (the folder's images). ``fps`` overrides the container's frame rate (a
+    folder of images has none: FOLDER_FPS unless given; ``fps_assumed`` says so)."""
+
+    def __init__(self, path: str, *, what: str = "video", fps: float | None = None):
         self.path = str(path)
         self.what = what
+        if fps is not None and not (np.isfinite(fps) and 0 < fps <= 1000):
+            raise UserError(f"frame rate must be between 0 and 1000 frames per second, got {fps}")
         if not os.path.exists(self.path):
             raise UserError(f"{what} file not found: {self.path}")
+        self.images: list[str] | None = None
+        self.fps_assumed = False
         if os.path.isdir(self.path):
-            raise UserError(f"{what} path is a directory, not a video file: {self.path}")
+            self._open_folder(fps)
+            return
         if os.path.getsize(self.path) == 0:
             raise UserError(f"{what} file is empty: {self.path}")
         cap = cv2.VideoCapture(self.path)
@@ -59,10 +78,22 @@ class VideoSource:
             cap.release()
             raise UserError(f"{what} file has no readable frames: {self.path}")
         h, w = frame.shape[:2]
-        fps = cap.get(cv2.CAP_PROP_FPS) or 0.0
+        cap_fps = cap.get(cv2.CAP_PROP_FPS) or 0.0
         n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
         cap.release()
-        self.info = VideoInfo(self.path, w, h, float(fps) if fps and fps < 1000 else 25.0, max(n, 0))
+        rate = fps if fps is not None else cap_fps
+        self.info = VideoInfo(self.path, w, h, float(rate) if rate and rate < 1000 else 25.0, max(n, 0))
+
+    def _open_folder(self, fps: float | None) -> None:
+        self.images = image_files(self.path)
+        if not self.images:
+            raise UserError(f"{self.what} path is a folder without images ({', '.join(IMAGE_SUFFIXES)}): {self.path}")
+        first = cv2.imread(self.images[0], cv2.IMREAD_COLOR)
+        if first is None:
+            raise UserError(f"{self.what} folder's first image is not an image OpenCV can read: {self.images[0]}")
+        h, w = first.shape[:2]
+        self.fps_assumed = fps is None
+        self.info = VideoInfo(self.path, w, h, float(fps or FOLDER_FPS), len(self.images))
 
     def __len__(self) -> int:
         return self.info.frame_count
@@ -76,7 +107,8 @@ class VideoSource:
         total = self.info.frame_count or None
         bar = tqdm(total=total, desc=desc or os.path.basename(self.path), unit="frame",
                    disable=quiet, file=sys.stderr, leave=False, dynamic_ncols=True)
-        source = _prefetched(self.path, stride) if threaded else _decoded(self.path, stride)
+        read = (lambda: _read_images(self.images, self.info.size, stride)) if self.images else (lambda: _decoded(self.path, stride))
+        source = _prefetched(read) if threaded else read()
         done = 0
         try:
             for index, frame in source:
@@ -110,14 +142,29 @@ def _decoded(path: str, stride: int) -> Iterator[tuple[int, np.ndarray]]:
         cap.release()
 
 
-def _prefetched(path: str, stride: int, depth: int = 4) -> Iterator[tuple[int, np.ndarray]]:
-    """``_decoded`` run on its own thread, handing frames over through a small queue."""
+def _read_images(paths: list[str], size: tuple[int, int], stride: int) -> Iterator[tuple[int, np.ndarray]]:
+    """A folder's images as frames; one that is unreadable or of another size is a UserError."""
+    for index in range(0, len(paths), stride):
+        frame = cv2.imread(paths[index], cv2.IMREAD_COLOR)
+        if frame is None:
+            raise UserError(f"image {paths[index]} is not an image OpenCV can read")
+        if (frame.shape[1], frame.shape[0]) != tuple(size):
+            raise UserError(f"image {paths[index]} is {frame.shape[1]}x{frame.shape[0]}, "
+                            f"the folder's first is {size[0]}x{size[1]}")
+        yield index, frame
+
+
+def _prefetched(read: Callable[[], Iterator], depth: int = 4) -> Iterator[tuple[int, np.ndarray]]:
+    """The frames of ``read()`` decoded on their own thread, handed over through a small queue
+    (an error there is raised here)."""
     q: queue.Queue = queue.Queue(maxsize=depth)
     stop = threading.Event()
     end = object()
 
+    failed: list[BaseException] = []
+
     def work():
-        gen = _decoded(path, stride)
+        gen = read()
         try:
             for item in gen:
                 while not stop.is_set():
@@ -128,6 +175,8 @@ def _prefetched(path: str, stride: int, depth: int = 4) -> Iterator[tuple[int, n
                         continue
                 if stop.is_set():
                     return
+        except Exception as err:  # noqa: BLE001 - handed to the reader
+            failed.append(err)
         finally:
             gen.close()
             q.put(end)
@@ -138,6 +187,8 @@ def _prefetched(path: str, stride: int, depth: int = 4) -> Iterator[tuple[int, n
         while True:
             item = q.get()
             if item is end:
+                if failed:
+                    raise failed[0]
                 return
             yield item
     finally:
@@ -211,7 +262,7 @@ class StreamSource:
 
     def frames(self) -> Iterator[tuple[int, np.ndarray]]:
         if not self.stream:
-            yield from _prefetched(self.source, 1)
+            yield from _prefetched(lambda: _decoded(self.source, 1))
             return
         latest = _Latest()
         stop = threading.Event()
