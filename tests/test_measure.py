@@ -388,6 +388,30 @@ def test_frames_that_disagree_by_decimetres_give_no_height():
     assert out[2]["height_m"] is None and out[2]["inconsistent_m"] > MAX_SIGMA_M
 
 
+def test_pixels_far_shorter_or_taller_than_the_detectors_boxes_give_no_height():
+    """A person whose pixels spanned 0.6 of the detector's box in their used frames (hair and
+    trousers matched the background: a shirt measured 1.05 m) or 1.35 of it (merged with people
+    passing) gets no height, listed with the ratio; 0.85-1.2 (loose or tight boxes) is fine, and so
+    is a person whose frames had no detector box (found by motion only)."""
+    from stature.result import BOX_RATIO_RANGE, summarise_people
+
+    def record(ratio, n=20):
+        rec = PersonRecord(seen=n, max_score=0.9, first_frame=0, last_frame=n - 1)
+        for f in range(n):
+            for name, v in (("frames", f), ("heights", 1.70), ("m_per_px", 0.02), ("calibration_sigma", 0.005),
+                            ("speeds", 0.0), ("ground_m", 10.0), ("dh_per_m", 0.0), ("along", 0.0),
+                            ("box_ratios", ratio + 0.02 * (f % 3 - 1))):
+                getattr(rec, name).append(v)
+        return rec
+
+    people = {1: record(0.6), 2: record(1.35), 3: record(0.85), 4: record(1.2), 5: record(float("nan"))}
+    out = {p["id"]: p for p in summarise_people(people, {k: [k] for k in people}, fps=10.0, min_seen=5, min_used=5)}
+    assert out[1]["height_m"] is None and out[1]["box_ratio"] == pytest.approx(0.6)
+    assert out[2]["height_m"] is None and out[2]["box_ratio"] == pytest.approx(1.35)
+    assert all(abs(out[k]["height_m"] - 1.70) < 0.005 and "box_ratio" not in out[k] for k in (3, 4, 5))
+    assert BOX_RATIO_RANGE[0] < 0.83 and BOX_RATIO_RANGE[1] > 1.21  # the range of people measured right
+
+
 def test_two_walking_side_by_side_keep_their_sides():
     """Two people beside each other for 6 s (10 fps), the left one's track holding the right one's
     box in some unused frames (the tracks traded the detector's boxes): those boxes go back. A used

@@ -495,7 +495,8 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
         row = FrameRow(index, box, c.silhouette.head, sole[k], float(heights[k]),
                        not reason, reason, float(m_per_px[k]), float(cal_sigma[k]),
                        c.score if c.source == "detector" else 0.0, float(np.linalg.norm(headings[k])),
-                       float(ground_m[k]), float(dh_per_m[k]), float(along[k]))
+                       float(ground_m[k]), float(dh_per_m[k]), float(along[k]),
+                       c.silhouette.height_px / max(c.box[3] - c.box[1], 1.0) if c.source == "detector" else float("nan"))
         pid = tracker.public_id(int(keys[k]))
         recorder.add(int(keys[k]), pid, row)
         rows.append((pid, row))

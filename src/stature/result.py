@@ -10,7 +10,9 @@ RESULT.json (keys other tools rely on; more may be added)::
      "per_frame": [{"frame", "id", "box": [x0, y0, x1, y1], "height_m" (null when not used),
                     "used", "reason"}]  (the unmeasured people's rows too: where they were),
      "unmeasured": [tracks of people seen but never measurable: as people, height_m null;
-                    "inconsistent_m" where their frames disagreed too much (1-sigma, m)],
+                    "inconsistent_m" where their frames disagreed too much (1-sigma, m);
+                    "box_ratio" where their pixels spanned far more or less than the detector's
+                    boxes (median head-to-sole length / box height): not their own pixels],
      "frames_not_used": {reason: count}, "timing_ms": {stage: mean ms per frame}}
 
 Reasons a person's frame is not used: ``cut by edge``, ``out of calibrated range``,
@@ -55,6 +57,7 @@ class FrameRow:
     ground_m: float = float("nan")  # the sole's ground distance from the camera (metric)
     dh_per_m: float = float("nan")  # the height's change per metre of moving the sole away from the camera
     along: float = float("nan")  # |cos| between the walking direction and the line of sight (0: standing)
+    box_ratio: float = float("nan")  # head-to-sole length of the person's pixels / the detector box's height
 
 
 @dataclass
@@ -69,6 +72,7 @@ class PersonRecord:
     ground_m: array = field(default_factory=lambda: array("d"))
     dh_per_m: array = field(default_factory=lambda: array("d"))
     along: array = field(default_factory=lambda: array("d"))
+    box_ratios: array = field(default_factory=lambda: array("d"))
     seen: int = 0
     max_score: float = 0.0
     first_frame: int = -1
@@ -104,6 +108,7 @@ class PersonRecord:
             self.ground_m.append(row.ground_m)
             self.dh_per_m.append(row.dh_per_m)
             self.along.append(row.along)
+            self.box_ratios.append(row.box_ratio)
         else:
             self.not_used[row.reason] = self.not_used.get(row.reason, 0) + 1
         self.rows.append(row.frame, row.box, row.height_m if row.used else None, row.used, row.reason)
@@ -118,6 +123,7 @@ class PersonRecord:
         self.ground_m += other.ground_m
         self.dh_per_m += other.dh_per_m
         self.along += other.along
+        self.box_ratios += other.box_ratios
         self.seen += other.seen
         self.max_score = max(self.max_score, other.max_score)
         self.first_frame = min(self.first_frame, other.first_frame)
@@ -348,6 +354,23 @@ def join_fragments(people: dict[int, PersonRecord], joined: dict[int, int]) -> t
     return merged, tracks
 
 
+# The person's pixels span, head top to sole, about the detector's box (CCTV stand-in, vtest.avi:
+# a person's median over their used frames 0.83-1.21). Far less or more is someone else's pixels
+# or part of the person's: a man standing from frame 0 whose dark hair and beige trousers matched
+# the pavers was measured from his shirt (0.60, 1.05 m), a walker merged with two passing (1.35,
+# 2.16 m). Their height is not told.
+BOX_RATIO_RANGE = (0.72, 1.3)
+MIN_BOX_RATIOS = 5  # used frames with a detector box needed to judge
+
+
+def box_ratio(rec: PersonRecord) -> float:
+    """The median over a person's used frames of their pixels' head-to-sole length over the
+    detector box's height (1.0 when fewer than MIN_BOX_RATIOS frames had a detector box)."""
+    r = np.asarray(rec.box_ratios, float)
+    r = r[np.isfinite(r)]
+    return float(np.median(r)) if len(r) >= MIN_BOX_RATIOS else 1.0
+
+
 def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int]], fps: float, min_seen: int,
                      min_score: float = 0.3, min_used: int = 5) -> list[dict]:
     """One entry per real person (tracks seen at least ``min_seen`` frames), by first appearance;
@@ -369,7 +392,10 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
                 heights = stride_free_heights(rec.frames, rec.heights, rec.ground_m, rec.dh_per_m, s.step_frames,
                                               along=rec.along)
                 s = summarise_height(rec.frames, heights, fps, **common, step_frames_hint=s.step_frames)
-            if s.sigma_m <= MAX_SIGMA_M:
+            ratio = box_ratio(rec)
+            if not BOX_RATIO_RANGE[0] <= ratio <= BOX_RATIO_RANGE[1]:  # not the person's pixels: no height
+                entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None, box_ratio=ratio)
+            elif s.sigma_m <= MAX_SIGMA_M:
                 entry.update(height_m=s.height_m, interval_m=list(s.interval_m), sigma_m=s.sigma_m, mode=s.mode,
                              step_frames=s.step_frames, gait_dip_m=s.gait_dip_m, components_m=s.components_m)
             else:  # frames that disagree by decimetres: some were two people merged, no height can be told
