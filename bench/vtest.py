@@ -43,10 +43,10 @@ from stature.video import VideoSource  # noqa: E402
 CAMERA_JSON = os.path.join(os.path.dirname(__file__), "..", "tests", "data", "vtest_camera.json")
 
 
-def run(video: str, n_frames: int | None) -> HeightMeasurer:
+def run(video: str, n_frames: int | None, fps: float | None = None) -> HeightMeasurer:
     with open(CAMERA_JSON, encoding="utf-8") as f:
         camera = camera_from_dict(json.load(f), expect_size=(768, 576))
-    source = VideoSource(video)
+    source = VideoSource(video, fps=fps)
     measurer = HeightMeasurer(Calibration(source.info.size, camera=camera), source.info.size, source.info.fps,
                               MeasureOptions(method="metric"))
     measurer.start(bootstrap_samples(source, measurer.opts))
@@ -172,6 +172,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--video", default=None, help="default: vtest.avi as fetched by tests/_real_media.py")
     ap.add_argument("--frames", type=int, default=None, help="only the first so many frames")
+    ap.add_argument("--fps", type=float, default=None, help="frame rate (a folder of the frames as images: 25 unless given)")
     ap.add_argument("--save", default=None, help="pickle the run here (for --load)")
     ap.add_argument("--load", default=None, help="a run pickled by --save: only its end again")
     ap.add_argument("--draw", default=None, help="folder for annotated frames")
@@ -186,7 +187,7 @@ def main(argv=None) -> int:
     if args.load:
         measurer = load(args.load)
     else:
-        measurer = run(args.video, args.frames)
+        measurer = run(args.video, args.frames, args.fps)
         if args.save:
             save(measurer, args.save)
     result = measurer.result("vtest.avi")

@@ -464,4 +464,5 @@ def test_mostly_hidden_person_needs_more_usable_frames():
 
     assert measurable(8, 30, min_used=6)  # seen 30 frames, 8 clean: a person
     assert not measurable(8, 149, min_used=6)  # 8 clean of 149: as likely two people merged
+    assert not measurable(6, 27, min_used=6)  # a pair side by side read 2.07 m from 6 clean of 27
     assert measurable(18, 400, min_used=6) and not measurable(5, 5, min_used=6)

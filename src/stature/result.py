@@ -318,16 +318,17 @@ def step_frames(speed_mps: float, height_m: float, fps: float) -> float | None:
     return STEP_PER_HEIGHT * height_m / speed_mps * fps
 
 
-MIN_USED_SHARE = 0.2  # a person usable in fewer of the frames they were seen in ...
+MIN_USED_SHARE = 0.25  # a person usable in fewer of the frames they were seen in ...
 MOSTLY_HIDDEN_MIN_USED = 3  # ... needs this many times min_used usable frames
 
 
 def measurable(used: int, seen: int, min_used: int) -> bool:
     """Enough usable frames for a height: ``min_used``, or three times that for someone unusable
-    (occluded, merged with others) in over 80 % of the frames they were seen in: their few clean
+    (occluded, merged with others) in over 75 % of the frames they were seen in: their few clean
     frames are as likely moments where two people's merged pixels looked like one (rendered CCTV
     pairs read 2.44 and 2.53 m from 17 of 108 and 8 of 149 frames; vtest.avi loses one person
-    so, of 8 usable frames in 255)."""
+    so, of 8 usable frames in 255; as 7 fps JPEG frames, a pair walking side by side read 2.07 m
+    from 6 of 27)."""
     return used >= min_used and (used >= MOSTLY_HIDDEN_MIN_USED * min_used or used >= MIN_USED_SHARE * seen)
 
 
