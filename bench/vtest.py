@@ -168,6 +168,38 @@ def identity_report(result: dict, labels: dict) -> str:
     return "\n".join(lines)
 
 
+def box_height_report(result: dict, labels: dict) -> str:
+    """Reported heights against heights from the labels' boxes (as the held-out test derives
+    heights from its annotators' boxes): each box's top and bottom centre through our camera
+    (tests/data/vtest_camera.json), the median over a person's labelled frames not cut by the
+    frame, for the people >= MIN_PERSON_PX tall matched to a reported id with a height. Most label
+    boxes are our own runs' silhouette boxes (head top to the lowest shoe pixel); a box's bottom
+    is the front shoe's toe, nearer the camera than the point under the head, so box heights read
+    tall on a steep view (the CCTV stand-in's exact boxes: +3.5 cm over the true heights)."""
+    from cctv import match_people, spearman
+
+    with open(CAMERA_JSON, encoding="utf-8") as f:
+        camera = camera_from_dict(json.load(f), expect_size=(768, 576))
+    labels = dict(labels, frames={f: v for f, v in labels["frames"].items() if int(f) < result["frames"]})
+    truth = truth_as_rendered(labels, split_exits=True)
+    w, h = result["image_size"]
+    per: dict[int, list[float]] = {}
+    for frame in truth["frames"]:
+        for p in frame["people"]:
+            x0, y0, x1, y1 = p["box_px"]
+            if x0 > 1 and x1 < w - 2 and y1 < h - 2:
+                per.setdefault(p["id"], []).append(camera.height(((x0 + x1) / 2, y0), ((x0 + x1) / 2, y1)))
+    pairs = [(float(np.median(per[r["truth_id"]])), r["height_m"]) for r in match_people(result, truth)
+             if r["matched"] and r["height_m"] is not None and r["truth_id"] in per
+             and truth["people"][r["truth_id"]]["median_px"] >= MIN_PERSON_PX]
+    if len(pairs) < 3:
+        return "heights vs the labels' boxes: too few matched people with a height"
+    box, ours = np.array(pairs).T
+    d = ours - box
+    return (f"heights vs the labels' boxes ({len(d)} matched people with a height): mean absolute difference "
+            f"{100 * np.abs(d).mean():.1f} cm, offset {100 * d.mean():+.1f} cm, Spearman {spearman(box, ours):.2f}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--video", default=None, help="default: vtest.avi as fetched by tests/_real_media.py")
@@ -194,7 +226,9 @@ def main(argv=None) -> int:
     print(report(result))
     if args.truth:
         with open(args.truth, encoding="utf-8") as f:
-            print(identity_report(result, json.load(f)))
+            labels = json.load(f)
+        print(identity_report(result, labels))
+        print(box_height_report(result, labels))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f)
