@@ -463,8 +463,8 @@ def format_table(result: dict) -> str:
     if not result["people"]:
         lines.append("  (no people measured)")
     if result.get("unmeasured"):
-        lines.append(f"  and {len(result['unmeasured'])} more seen but never measurable "
-                     "(occluded, cut by the edge or out of range in every frame): RESULT.json 'unmeasured'")
+        lines.append(f"  and {len(result['unmeasured'])} more seen but not measurable (occluded, cut by the edge or "
+                     "out of range in nearly every frame, or frames that disagree): RESULT.json 'unmeasured'")
     return "\n".join(lines)
 
 
