@@ -366,6 +366,20 @@ def test_the_tracker_coasts_over_ten_frames_at_least_whatever_the_frame_rate():
     assert gaps == {5.0: 10, 7.0: 10, 10.0: 10, 25.0: 25}  # max_gap_s 1 s, min_gap_frames 10
 
 
+def test_below_ten_fps_spans_of_time_count_as_many_frames_as_at_ten():
+    """A sequence at 7 fps (PETS 2009's rate) is judged in frames as at 10 fps: the background's
+    bootstrap, who is a person (min_seen_s), what is a fragment; 25 fps counts seconds."""
+    from stature.pipeline import HeightMeasurer, MeasureOptions, bootstrap_plan
+
+    cal = Calibration((640, 480), camera=Camera.from_pose((640, 480), 600, 2.0, 10.0))
+    measurers = {fps: HeightMeasurer(cal, (640, 480), fps, detector=lambda frame: None) for fps in (5.0, 7.0, 10.0, 25.0)}
+    assert {fps: m.span_fps for fps, m in measurers.items()} == {5.0: 10.0, 7.0: 10.0, 10.0: 10.0, 25.0: 25.0}
+    assert {fps: m.min_seen for fps, m in measurers.items()} == {5.0: 10, 7.0: 10, 10.0: 10, 25.0: 25}
+    opts = MeasureOptions()  # bootstrap 8 s, 15 samples
+    assert bootstrap_plan(7.0, 795, opts) == bootstrap_plan(10.0, 795, opts) == (80, 5)
+    assert bootstrap_plan(25.0, 795, opts) == (200, 13)
+
+
 def test_frames_that_disagree_by_decimetres_give_no_height():
     """Someone measured 1.70 m in some frames and 2.2-2.6 m in others (two people merged): no
     height, listed with how inconsistent; the same person measured consistently has one."""

@@ -84,6 +84,13 @@ class MeasureOptions:
     join_dark_gap_s: float = 8.0  # ... this soon where both wear dark or grey tops (looks tell little) ...
     join_blind_gap_s: float = 3.0  # ... this soon where either was never seen apart from others
     join_walk_mps: float = 1.0  # ... this far per second of the gap off (a group, an occluder), if as tall
+    # Below this frame rate the spans above that tell people from pieces (min_seen_s, fragment_s,
+    # min_seen_unmeasured_s, the join gaps and walk, the pairs' time together) and the background's
+    # bootstrap are counted in frames, as at this rate: the tracker's id switches and coasting last
+    # about as many frames whatever the rate (it coasts over min_gap_frames at least). vtest.avi's
+    # frames read at their real 7 fps instead of the container's 10: 13 of 19 people one id and 32
+    # reported; with the floor 19 and 26, as at 10 fps.
+    min_span_fps: float = 10.0
 
 
 def paper_like(options: MeasureOptions) -> MeasureOptions:
@@ -216,36 +223,41 @@ class HeightMeasurer:
             self._worker.shutdown(wait=True)
             self._worker = None
 
+    @property
+    def span_fps(self) -> float:
+        """The frame rate at which spans of time are counted in frames (MeasureOptions.min_span_fps)."""
+        return max(self.fps, self.opts.min_span_fps)
+
     def result(self, video: str) -> dict:
-        opts, fps = self.opts, self.fps
+        opts, fps, span = self.opts, self.fps, self.span_fps
         self.tracker.finish()
-        max_step = opts.join_walk_mps / fps if self.meter.camera is not None else None  # ground metres
-        joined = self.tracker.fragments(max_gap=round(opts.join_gap_s * fps), max_step=max_step,
+        max_step = opts.join_walk_mps / span if self.meter.camera is not None else None  # ground metres
+        joined = self.tracker.fragments(max_gap=round(opts.join_gap_s * span), max_step=max_step,
                                         heights=fragment_heights(self.recorder.people),
-                                        blind_gap=round(opts.join_blind_gap_s * fps),
-                                        dark_gap=round(opts.join_dark_gap_s * fps), frame_size=self.size)
+                                        blind_gap=round(opts.join_blind_gap_s * span),
+                                        dark_gap=round(opts.join_dark_gap_s * span), frame_size=self.size)
         records, tracks = join_fragments(self.recorder.people, joined)
         people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score,
                                   min_used=opts.min_used)
-        again = still_duplicates(people, records, self.meter, max_gap=round(opts.join_gap_s * fps))
+        again = still_duplicates(people, records, self.meter, max_gap=round(opts.join_gap_s * span))
         if again:  # the same person standing still, tracked twice: one record, summarised again
             track_ids = {p["id"]: p["track_ids"] for p in people}
             records, merged = join_fragments(records, again)
             tracks = {pid: [t for k in ids for t in track_ids.get(k, [k])] for pid, ids in merged.items()}
             people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score,
                                       min_used=opts.min_used)
-        fragment = round(opts.fragment_s * fps)
+        fragment = round(opts.fragment_s * span)
         people = [p for p in people if not is_fragment(records[p["id"]], fragment, self.size, self.n_frames - 1)]
-        untangle_pairs(records, [p["id"] for p in people], fps)  # people walking side by side keep their sides
+        untangle_pairs(records, [p["id"] for p in people], span)  # people walking side by side keep their sides
         # a track never measurable (always occluded, cut by the edge...) is no height to report:
         # listed apart, so `people` holds only people with a height
         measured = [p for p in people if p["height_m"] is not None]
         unmeasured = [p for p in people if p["height_m"] is None
-                      and p["frames_seen"] >= round(opts.min_seen_unmeasured_s * fps)]
+                      and p["frames_seen"] >= round(opts.min_seen_unmeasured_s * span)]
         return build_result(video, self.n_frames, fps, self.size, self.meter.method,
                             self.meter.rule if self.meter.method == "rule" else None, opts.motion, measured, records,
                             self.timer.per_frame_ms(self.n_frames), unmeasured=unmeasured,
-                            max_gap=max(self.tracker.max_gap, round(opts.join_gap_s * fps)))
+                            max_gap=max(self.tracker.max_gap, round(opts.join_gap_s * span)))
 
     def person_now(self, person_id: int) -> dict | None:
         """A confirmed person's summary so far (as in RESULT.json's people, this track alone);
@@ -261,7 +273,7 @@ class HeightMeasurer:
     @property
     def min_seen(self) -> int:
         """Frames a track must be seen in to be a person."""
-        return max(self.opts.min_hits + 1, round(self.opts.min_seen_s * self.fps))
+        return max(self.opts.min_hits + 1, round(self.opts.min_seen_s * self.span_fps))
 
     # ------------------------------------------------------------------ one frame
     def _detect(self, index: int, frame: np.ndarray):
@@ -371,7 +383,7 @@ def still_boxes_everywhere(frames, boxes, max_change: float = 6.0) -> list[np.nd
 
 def bootstrap_plan(fps: float, frame_count: int, opts: MeasureOptions) -> tuple[int, int]:
     """(frames the background's samples come from, one sample every so many frames)."""
-    span = max(1, int(opts.bootstrap_seconds * fps))
+    span = max(1, int(opts.bootstrap_seconds * max(fps, opts.min_span_fps)))
     if frame_count:
         span = min(span, frame_count)
     return span, max(1, span // opts.bootstrap_samples)
