@@ -2,9 +2,10 @@
 
 ``VideoSource`` opens a file, checks it is a readable video, and yields ``(frame_index,
 bgr_frame)``; a folder of images (JPEG, PNG, BMP, TIFF: a sequence's frames, as datasets ship
-them) is read as a video of its images in natural name order (``frame_2`` before ``frame_10``). ``StreamSource`` does the same for a live source (a camera index or an RTSP/HTTP
-URL; a file is read once, as it is): it keeps only the newest frame when the reader falls behind,
-and reopens a stream that drops. Bad input raises :class:`UserError` with one line.
+them) is read as a video of its images in natural name order (``frame_2`` before ``frame_10``).
+``StreamSource`` does the same for a live source (a camera index or an RTSP/HTTP URL; a file is
+read once, as it is): it keeps only the newest frame when the reader falls behind, and reopens a
+stream that drops. Bad input raises :class:`UserError` with one line.
 """
 
 from __future__ import annotations
@@ -107,7 +108,9 @@ class VideoSource:
         total = self.info.frame_count or None
         bar = tqdm(total=total, desc=desc or os.path.basename(self.path), unit="frame",
                    disable=quiet, file=sys.stderr, leave=False, dynamic_ncols=True)
-        read = (lambda: _read_images(self.images, self.info.size, stride)) if self.images else (lambda: _decoded(self.path, stride))
+        def read():
+            return _read_images(self.images, self.info.size, stride) if self.images else _decoded(self.path, stride)
+
         source = _prefetched(read) if threaded else read()
         done = 0
         try:
