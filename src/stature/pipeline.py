@@ -493,6 +493,9 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     cal_sigma = meter.systematic_sigma(head, sole, heights, headings)  # calibration and sole model
     guessed = np.array([_on_unseen(unseen, c.silhouette) for c in candidates])  # located against a guess
     cal_sigma = np.hypot(cal_sigma, np.where(guessed, UNSEEN_SIGMA_FRAC * np.nan_to_num(heights), 0.0))
+    # the person's pixels' head-to-sole length over the detector's box height (result.BOX_RATIO_RANGE)
+    box_ratio = [c.silhouette.height_px / max(c.box[3] - c.box[1], 1.0) if c.source == "detector" else float("nan")
+                 for c in candidates]
     rows = []
     for k, c in enumerate(candidates):
         if keys[k] < 0:
@@ -508,7 +511,7 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
                        not reason, reason, float(m_per_px[k]), float(cal_sigma[k]),
                        c.score if c.source == "detector" else 0.0, float(np.linalg.norm(headings[k])),
                        float(ground_m[k]), float(dh_per_m[k]), float(along[k]),
-                       c.silhouette.height_px / max(c.box[3] - c.box[1], 1.0) if c.source == "detector" else float("nan"))
+                       box_ratio[k])
         pid = tracker.public_id(int(keys[k]))
         recorder.add(int(keys[k]), pid, row)
         rows.append((pid, row))

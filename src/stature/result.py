@@ -464,7 +464,8 @@ def format_table(result: dict) -> str:
         lines.append("  (no people measured)")
     if result.get("unmeasured"):
         lines.append(f"  and {len(result['unmeasured'])} more seen but not measurable (occluded, cut by the edge or "
-                     "out of range in nearly every frame, frames that disagree, or pixels not their own): RESULT.json 'unmeasured'")
+                     "out of range in nearly every frame, frames that disagree, or pixels not their own): "
+                     "RESULT.json 'unmeasured'")
     return "\n".join(lines)
 
 
