@@ -9,6 +9,14 @@ frame, height, the track ids joined into them).
     python bench/vtest.py --load /tmp/vt.pkl     # only the end of the run again (fragment joining)
     python bench/vtest.py --load /tmp/vt.pkl --draw /tmp/vt --every 25   # annotated frames
 
+``--encodings`` runs the whole video six ways (the identity count is fragile: the same frames
+re-encoded or read at another frame rate move it by several people) and prints one line each:
+the fetched file at its container's 10 fps and at the scene's real 7 fps, re-encoded as MJPG at
+10 and 7 fps and as MPEG-4 (mp4v) at 10 fps, and as a folder of JPEG frames (quality 90) at 7
+fps; the re-encodings are made once with OpenCV into ``.cache/vtest`` (~5 min in all)::
+
+    python bench/vtest.py --truth tests/data/vtest_people.json --encodings
+
 ``--draw`` writes every ``--every``-th frame with each reported person's box and id to the
 folder (PNG), for checking by eye that each person is one person.
 
@@ -200,6 +208,45 @@ def box_height_report(result: dict, labels: dict) -> str:
             f"{100 * np.abs(d).mean():.1f} cm, offset {100 * d.mean():+.1f} cm, Spearman {spearman(box, ours):.2f}")
 
 
+ENCODINGS_DIR = os.path.join(os.path.dirname(__file__), "..", ".cache", "vtest")
+
+
+def encodings(video: str, folder: str = ENCODINGS_DIR) -> list[tuple[str, str, float | None]]:
+    """``(name, path, fps or None for the container's)`` of the six ways ``--encodings`` reads
+    vtest.avi, made once into ``folder`` (OpenCV's encoders give the same bytes each time)."""
+    import cv2
+
+    os.makedirs(folder, exist_ok=True)
+    mjpg, mp4v, jpegs = (os.path.join(folder, n) for n in ("vtest-mjpg10.avi", "vtest-mp4v10.mp4", "jpeg90"))
+    for path, fourcc in ((mjpg, "MJPG"), (mp4v, "mp4v")):
+        if not os.path.exists(path):
+            writer = cv2.VideoWriter(path + ".part" + os.path.splitext(path)[1], cv2.VideoWriter_fourcc(*fourcc),
+                                     10.0, (768, 576))
+            for _, frame in VideoSource(video).frames(quiet=True):
+                writer.write(frame)
+            writer.release()
+            os.replace(path + ".part" + os.path.splitext(path)[1], path)
+    if not os.path.isdir(jpegs):
+        os.makedirs(jpegs + ".part", exist_ok=True)
+        for index, frame in VideoSource(video).frames(quiet=True):
+            cv2.imwrite(os.path.join(jpegs + ".part", f"frame_{index + 1:04d}.jpg"), frame, [cv2.IMWRITE_JPEG_QUALITY, 90])
+        os.replace(jpegs + ".part", jpegs)
+    return [("fetched (MP43), 10 fps", video, None), ("fetched, read at 7 fps", video, 7.0),
+            ("MJPG, 10 fps", mjpg, None), ("MJPG, read at 7 fps", mjpg, 7.0),
+            ("mp4v, 10 fps", mp4v, None), ("JPEG frames (q 90), 7 fps", jpegs, 7.0)]
+
+
+def encodings_report(video: str, labels: dict) -> str:
+    lines = []
+    for name, path, fps in encodings(video):
+        result = run(path, None, fps).result("vtest.avi")
+        identity = identity_report(result, labels).splitlines()[1].split(": ", 1)[1]
+        heights = [p["height_m"] for p in result["people"]]
+        lines.append(f"{name:28s} {identity}; heights {min(heights):.2f}-{max(heights):.2f} m")
+        print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--video", default=None, help="default: vtest.avi as fetched by tests/_real_media.py")
@@ -211,11 +258,18 @@ def main(argv=None) -> int:
     ap.add_argument("--every", type=int, default=25, help="frames between annotated frames")
     ap.add_argument("--json", default=None, help="also write the result here")
     ap.add_argument("--truth", default=None, help="by-eye identity labels (tests/data/vtest_people.json) to score")
+    ap.add_argument("--encodings", action="store_true", help="with --truth: identity over six encodings and rates")
     args = ap.parse_args(argv)
     if args.video is None:
         from _real_media import vtest_path
 
         args.video = vtest_path()
+    if args.encodings:
+        if not args.truth:
+            ap.error("--encodings needs --truth")
+        with open(args.truth, encoding="utf-8") as f:
+            encodings_report(args.video, json.load(f))
+        return 0
     if args.load:
         measurer = load(args.load)
     else:
