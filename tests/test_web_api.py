@@ -133,6 +133,20 @@ def test_bad_measurement_form_values_are_400(server, tiny_video):
     assert status == 400 and "no calibration with id" in body["error"]
 
 
+@pytest.mark.slow
+def test_a_measurement_at_a_given_frame_rate(slow_server, web_media, calibration, measurement):
+    """The form's frame rate overrides the video's (15 fps here); a bad one is a 400. (After the
+    module's first measurement: the restart test expects that one to be the oldest.)"""
+    fields = {"calibration_id": calibration["id"]}
+    for bad in ("-7", "fast", "0"):
+        status, body = slow_server.post("/api/measurements", {**fields, "fps": bad},
+                                        {"video": ("people.mp4", _read(web_media["people"]))})
+        assert status == 400 and "fps must be" in body["error"], (bad, body)
+    job = slow_server.wait("measurement", _measure(slow_server, web_media, calibration["id"], fps="30"))
+    assert job["status"] == "done", job
+    assert job["params"]["fps"] == 30.0 and job["result"]["fps"] == 30.0
+
+
 def test_missing_video_is_400(server):
     status, body = server.post("/api/calibrations", {"marker_size": "0.2"})
     assert status == 400 and "no video file" in body["error"]

@@ -127,7 +127,8 @@ def measurement_params(form, calibration: dict) -> dict:
         raise FormError(f"rule {rule[:40]!r} is not in this calibration (it has: {', '.join(rules) or 'none'})")
     if method == "rule" and not rules:
         raise FormError("this calibration has no function rule: choose method metric")
-    return {"motion": motion(form), "method": method, "rule": rule}
+    fps = number(form, "fps", maximum=1000.0, example="7") if _text(form, "fps") else None
+    return {"motion": motion(form), "method": method, "rule": rule, "fps": fps}
 
 
 # --------------------------------------------------------------------- uploads

@@ -154,6 +154,8 @@ def openapi_schema(max_upload_bytes: int) -> dict:
                            "default": "mog2", "description": "motion detection: a method, or on (mog2) / off"},
                 "method": {"type": "string", "enum": ["rule", "metric"],
                            "description": "default: metric when the calibration has a camera, else rule"},
-                "rule": {"type": "string", "description": "function rule for method rule"}}},
+                "rule": {"type": "string", "description": "function rule for method rule"},
+                "fps": {"type": "number", "exclusiveMinimum": 0, "maximum": 1000,
+                        "description": "frames per second, where the video's own rate is wrong (default: the video's)"}}},
         }},
     }

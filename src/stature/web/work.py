@@ -68,7 +68,7 @@ def run_measurement(job_dir: str, job: dict, report: Reporter) -> None:
     options = {"motion": p["motion"], "method": p.get("method")}
     if p.get("rule"):
         options["rule"] = p["rule"]
-    result = measure_video(job["input"], calibration, options=MeasureOptions(**options),
+    result = measure_video(job["input"], calibration, options=MeasureOptions(**options), fps=p.get("fps"),
                            csv_path=os.path.join(job_dir, CSV_FILE),
                            annotated_path=os.path.join(job_dir, ANNOTATED_FILE),
                            quiet=True, progress=Reporter(report.out, 0.0, _MEASURE_SHARE))
