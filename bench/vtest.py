@@ -17,6 +17,14 @@ fps; the re-encodings are made once with OpenCV into ``.cache/vtest`` (~5 min in
 
     python bench/vtest.py --truth tests/data/vtest_people.json --encodings
 
+``--cameras`` measures with our camera and with three others as wrong as a CAMERA.json one is
+given may be (the held-out test gives its own): refitted with the focal length held at 760 and
+1196 px (ours 918), and ours scaled 0.8x; with ``--encodings`` all six ways each (~25 min)::
+
+    python bench/vtest.py --truth tests/data/vtest_people.json --cameras
+    python bench/vtest.py --truth tests/data/vtest_people.json --cameras --encodings
+    python bench/vtest.py --truth tests/data/vtest_people.json --camera CAMERA.json   # any camera
+
 ``--draw`` writes every ``--every``-th frame with each reported person's box and id to the
 folder (PNG), for checking by eye that each person is one person.
 
@@ -51,8 +59,8 @@ from stature.video import VideoSource  # noqa: E402
 CAMERA_JSON = os.path.join(os.path.dirname(__file__), "..", "tests", "data", "vtest_camera.json")
 
 
-def run(video: str, n_frames: int | None, fps: float | None = None) -> HeightMeasurer:
-    with open(CAMERA_JSON, encoding="utf-8") as f:
+def run(video: str, n_frames: int | None, fps: float | None = None, camera_json: str = CAMERA_JSON) -> HeightMeasurer:
+    with open(camera_json, encoding="utf-8") as f:
         camera = camera_from_dict(json.load(f), expect_size=(768, 576))
     source = VideoSource(video, fps=fps)
     measurer = HeightMeasurer(Calibration(source.info.size, camera=camera), source.info.size, source.info.fps,
@@ -176,7 +184,7 @@ def identity_report(result: dict, labels: dict) -> str:
     return "\n".join(lines)
 
 
-def box_height_report(result: dict, labels: dict) -> str:
+def box_height_report(result: dict, labels: dict, camera_json: str = CAMERA_JSON) -> str:
     """Reported heights against heights from the labels' boxes (as the held-out test derives
     heights from its annotators' boxes): each box's top and bottom centre through our camera
     (tests/data/vtest_camera.json), the median over a person's labelled frames not cut by the
@@ -186,7 +194,7 @@ def box_height_report(result: dict, labels: dict) -> str:
     tall on a steep view (the CCTV stand-in's exact boxes: +3.5 cm over the true heights)."""
     from cctv import match_people, spearman
 
-    with open(CAMERA_JSON, encoding="utf-8") as f:
+    with open(camera_json, encoding="utf-8") as f:
         camera = camera_from_dict(json.load(f), expect_size=(768, 576))
     labels = dict(labels, frames={f: v for f, v in labels["frames"].items() if int(f) < result["frames"]})
     truth = truth_as_rendered(labels, split_exits=True)
@@ -236,14 +244,58 @@ def encodings(video: str, folder: str = ENCODINGS_DIR) -> list[tuple[str, str, f
             ("mp4v, 10 fps", mp4v, None), ("JPEG frames (q 90), 7 fps", jpegs, 7.0)]
 
 
-def encodings_report(video: str, labels: dict) -> str:
-    lines = []
-    for name, path, fps in encodings(video):
-        result = run(path, None, fps).result("vtest.avi")
-        identity = identity_report(result, labels).splitlines()[1].split(": ", 1)[1]
-        heights = [p["height_m"] for p in result["people"]]
-        lines.append(f"{name:28s} {identity}; heights {min(heights):.2f}-{max(heights):.2f} m")
-        print(lines[-1], flush=True)
+def alternative_cameras(folder: str = ENCODINGS_DIR) -> list[tuple[str, str]]:
+    """``(name, CAMERA.json path)`` of our camera and three others as wrong as a real CAMERA.json
+    may be (written once into ``folder``): the held-out test gives its own camera, not ours.
+    ``focal 760`` and ``focal 1196`` are refitted (stature.walkers.fit_walkers) to 1.75 m people
+    standing where vtest.avi's people walk as our camera sees them, with the focal length held
+    there (ours 918 px): heights agree within +-7 cm across the view, ground distances are
+    0.78-0.90x and 1.23-1.41x ours. ``scaled 0.8``: ours 0.8x as high (everything 0.8x)."""
+    from stature.points import PointTable
+    from stature.walkers import fit_walkers
+
+    os.makedirs(folder, exist_ok=True)
+    with open(CAMERA_JSON, encoding="utf-8") as f:
+        ours = camera_from_dict(json.load(f), expect_size=(768, 576))
+    out = [("ours", CAMERA_JSON)]
+    xs, ys = np.meshgrid(np.linspace(20, 748, 12), np.linspace(170, 570, 10))
+    foot = np.c_[xs.ravel(), ys.ravel()]
+    head = np.array([ours.head_pixel_for(p, 1.75) for p in foot])
+    n = len(foot)
+    table = PointTable(np.array([f"p{k // 4}" for k in range(n)]), np.arange(n), head, foot, np.zeros(n, bool),
+                       np.full(n, 1.75), np.arange(n))
+    for name, make in (("focal 760", lambda: fit_walkers(table, (768, 576), camera_priors={"focal_px": (760.0, 1e-3)})[0]),
+                       ("focal 1196", lambda: fit_walkers(table, (768, 576), camera_priors={"focal_px": (1196.0, 1e-3)})[0]),
+                       ("scaled 0.8", lambda: ours.with_parameters({"camera_height_m": 0.8 * ours.height_m}))):
+        path = os.path.join(folder, "camera-" + name.replace(" ", "") + ".json")
+        if not os.path.exists(path):
+            with open(path + ".part", "w", encoding="utf-8") as f:
+                json.dump(make().to_dict(), f)
+            os.replace(path + ".part", path)
+        out.append((name, path))
+    return out
+
+
+def encodings_report(video: str, labels: dict, camera_json: str = CAMERA_JSON, every_camera: bool = False,
+                     only_fetched: bool = False) -> str:
+    """One line per way of reading vtest.avi (``only_fetched``: the fetched file only) and camera
+    (``every_camera``: ours and :func:`alternative_cameras`, else ``camera_json``); the total."""
+    lines, total, runs = [], 0, 0
+    cameras = alternative_cameras() if every_camera else [("", camera_json)]
+    ways = encodings(video)[:1] if only_fetched else encodings(video)
+    for camera_name, camera_path in cameras:
+        for name, path, fps in ways:
+            result = run(path, None, fps, camera_path).result("vtest.avi")
+            identity = identity_report(result, labels).splitlines()[1].split(": ", 1)[1]
+            matched = int(identity.split(" of the 19")[0].rsplit(", ", 1)[1])
+            total, runs = total + matched, runs + 1
+            heights = [p["height_m"] for p in result["people"]]
+            offset = box_height_report(result, labels, camera_path).split("offset ")[-1].split(",")[0]
+            lines.append(f"{camera_name + ': ' if camera_name else ''}{name:28s} {identity}; heights "
+                         f"{min(heights):.2f}-{max(heights):.2f} m; vs box heights {offset}")
+            print(lines[-1], flush=True)
+    lines.append(f"total matched of the 19: {total} over {runs} runs (mean {total / max(runs, 1):.1f})")
+    print(lines[-1], flush=True)
     return "\n".join(lines)
 
 
@@ -259,21 +311,26 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="also write the result here")
     ap.add_argument("--truth", default=None, help="by-eye identity labels (tests/data/vtest_people.json) to score")
     ap.add_argument("--encodings", action="store_true", help="with --truth: identity over six encodings and rates")
+    ap.add_argument("--cameras", action="store_true", help="with --truth: the fetched file (all six ways with "
+                    "--encodings) measured with our camera and three others as wrong as a given one may be")
+    ap.add_argument("--camera", default=CAMERA_JSON, help="CAMERA.json to measure with (default: our estimate, "
+                    "tests/data/vtest_camera.json)")
     args = ap.parse_args(argv)
     if args.video is None:
         from _real_media import vtest_path
 
         args.video = vtest_path()
-    if args.encodings:
+    if args.encodings or args.cameras:
         if not args.truth:
-            ap.error("--encodings needs --truth")
+            ap.error("--encodings and --cameras need --truth")
         with open(args.truth, encoding="utf-8") as f:
-            encodings_report(args.video, json.load(f))
+            encodings_report(args.video, json.load(f), args.camera, every_camera=args.cameras,
+                             only_fetched=not args.encodings)
         return 0
     if args.load:
         measurer = load(args.load)
     else:
-        measurer = run(args.video, args.frames, args.fps)
+        measurer = run(args.video, args.frames, args.fps, args.camera)
         if args.save:
             save(measurer, args.save)
     result = measurer.result("vtest.avi")
@@ -282,7 +339,7 @@ def main(argv=None) -> int:
         with open(args.truth, encoding="utf-8") as f:
             labels = json.load(f)
         print(identity_report(result, labels))
-        print(box_height_report(result, labels))
+        print(box_height_report(result, labels, args.camera))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f)
