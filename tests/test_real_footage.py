@@ -20,9 +20,10 @@ os.environ.setdefault("STATURE_CACHE", "/tmp/stc")
 
 CAMERA_JSON = os.path.join(os.path.dirname(__file__), "data", "vtest_camera.json")
 N_FRAMES = 400
-# Counted by eye on frames 0-399 (every 25th frame, following clothes): about 15 distinct
-# people 50-110 px tall (plus one far walker under 30 px on the path behind, not counted).
-TRUE_PEOPLE = 15
+# People in frames 0-399 as labelled by eye on every 10th frame (tests/data/vtest_people.json):
+# 11 visits (someone leaving the view and coming back counts again), 10 of people 50-110 px tall
+# and one far walker on the grass. (A first rough count by eye, every 25th frame, had said 15.)
+LABELLED_VISITS = 11
 # Static things in the view (x ranges of their columns; the tape runs across y 140-200)
 LAMP_POST_X = (418, 442)
 SIGN_BOX = (412, 200, 446, 245)
@@ -65,10 +66,13 @@ def _rows(result, pid):
 @pytest.mark.slow
 def test_vtest_counts_a_plausible_number_of_people(vtest_run):
     """Tracks broken where people gather or cross are joined again (by position, looks and
-    height): about one reported person per person (15 on 2026-12-15; 20 before looks joined them)."""
+    height): about one reported person per labelled visit. Reported with a height and unmeasured:
+    10 + 2 since the 3 m join gate (session 7; 12 + 2 before it, 20 measured before looks joined
+    fragments)."""
     measured = _measured(vtest_run)
-    assert 0.7 * TRUE_PEOPLE <= len(measured) <= 1.3 * TRUE_PEOPLE, [p["id"] for p in measured]
-    assert len(vtest_run["people"]) <= 1.5 * TRUE_PEOPLE
+    reported = measured + vtest_run["unmeasured"]
+    assert 0.8 * LABELLED_VISITS <= len(reported) <= 1.4 * LABELLED_VISITS, [p["id"] for p in reported]
+    assert len(measured) >= 0.7 * LABELLED_VISITS, [p["id"] for p in measured]
 
 
 @pytest.mark.slow
@@ -136,7 +140,8 @@ def test_vtest_people_labelled_by_eye_keep_one_id(vtest_run):
     """Against who-is-who labelled by eye (tests/data/vtest_people.json, every 10th frame; someone
     who leaves the view and comes back is a new person), by the held-out real test's rule: one id
     over more than half of each person's labelled frames. The first 400 frames hold 11 visits: 10
-    were matched on 2026-12-15 (15 of 21 over the whole video before that session's changes)."""
+    were matched on 2026-12-15 (15 of 21 over the whole video before that session's changes), 11
+    since the 3 m join gate (session 7)."""
     import json
     import sys
 
@@ -148,5 +153,5 @@ def test_vtest_people_labelled_by_eye_keep_one_id(vtest_run):
         labels = json.load(f)
     labels["frames"] = {k: v for k, v in labels["frames"].items() if int(k) < N_FRAMES}
     rows = match_people(vtest_run, truth_as_rendered(labels))
-    assert len(rows) == 11
+    assert len(rows) == LABELLED_VISITS
     assert sum(r["matched"] for r in rows) >= 8, [(r["truth_id"], r["reported_id"], round(r["share"], 2)) for r in rows]

@@ -115,6 +115,19 @@ def test_fragments_of_one_walker_are_joined():
     assert t.fragments(max_gap=5) == {}
 
 
+def test_a_fragment_picked_up_a_few_metres_off_is_joined_within_the_join_gate():
+    """Far from the camera a few pixels of sole are metres of ground, and a camera we are given may
+    be off in scale: a track picked up 2.5 m from where the lost one was heading, 2 frames later,
+    continues it (JOIN_GATE); 4.5 m off it is someone else."""
+    for off, joined in ((2.5, {2: 1}), (4.5, {})):
+        t = Tracker(min_hits=2, max_gap=1)
+        frames = [[_person(-1.0 + 0.05 * f, 9)] for f in range(20)] + [[], []] + \
+                 [[_person(-1.0 + 0.05 * f + off, 9)] for f in range(22, 40)]
+        _run(t, frames)
+        assert [tr.id for tr in t.finish()] == [1, 2]
+        assert t.fragments(max_gap=15) == joined
+
+
 def test_someone_who_walked_out_of_view_and_back_is_a_new_person():
     """Out at the image's right side and in again there 10 frames later: two people (ground truths
     count them so, and a look-alike could be anyone); the same gap inside the view is joined."""

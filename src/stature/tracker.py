@@ -29,7 +29,9 @@ from scipy.optimize import linear_sum_assignment
 from .appearance import Looks, colourfulness, distance, distances
 
 UNMATCHED = -1
-JOIN_GATE = 2.0  # fragments: the smallest gate (position units) between an end and a start
+JOIN_GATE = 3.0  # fragments: the smallest gate (position units) between an end and a start
+# (2.0 before: vtest.avi measured with our camera and three others as wrong as a given one may be,
+# 4 encodings each, 238 of 16 x 19 people matched and 3 runs over 28 reported; 3.0: 245 and none)
 MAX_JOIN_OVERLAP = 10  # frames a later fragment may start before the earlier one was last seen
 BOX_MATCH_IOU = 0.4  # a detection overlapping a track's predicted box this much ...
 BOX_MATCH_REACH = 2.0  # ... may be this many gates from its predicted position
