@@ -12,7 +12,8 @@ RESULT.json (keys other tools rely on; more may be added)::
      "unmeasured": [tracks of people seen but never measurable: as people, height_m null;
                     "inconsistent_m" where their frames disagreed too much (1-sigma, m);
                     "box_ratio" where their pixels spanned far more or less than the detector's
-                    boxes (median head-to-sole length / box height): not their own pixels],
+                    boxes (median head-to-sole length / box height): not their own pixels;
+                    "implausible_m" where the height read over MAX_STANDING_M: merged people],
      "frames_not_used": {reason: count}, "timing_ms": {stage: mean ms per frame}}
 
 Reasons a person's frame is not used: ``cut by edge``, ``out of calibrated range``,
@@ -235,6 +236,11 @@ def is_phantom(record: PersonRecord, min_seen: int, min_score: float) -> bool:
     return record.seen < min_seen or record.max_score < min_score
 
 
+# A standing height over this is no person's (one in millions is taller): it is the pixels of two
+# people one behind the other, merged into one tall silhouette throughout (the CCTV stand-in drawn
+# with seed 2: 2.32 and 2.56 m, +-0.03 m, for people of 1.59 and 1.75 m). No height; the reading is
+# kept as ``implausible_m``.
+MAX_STANDING_M = 2.25
 MAX_SIGMA_M = 0.15  # a height this uncertain (1 sigma) is none: its frames disagree by decimetres
 # (vtest.avi re-encoded at 7 fps: a merged pair read 2.43 +- 0.47 m from 2 frames at 1.7 m and 7 at
 # 2.2-2.6 m; every other person there, and on vtest at 10 fps, 0.02-0.08 m)
@@ -396,11 +402,13 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
             ratio = box_ratio(rec)
             if not BOX_RATIO_RANGE[0] <= ratio <= BOX_RATIO_RANGE[1]:  # not the person's pixels: no height
                 entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None, box_ratio=ratio)
-            elif s.sigma_m <= MAX_SIGMA_M:
+            elif not s.sigma_m <= MAX_SIGMA_M:  # frames that disagree by decimetres: some were two people merged
+                entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None, inconsistent_m=s.sigma_m)
+            elif s.height_m > MAX_STANDING_M:  # taller than people are: two people's pixels merged
+                entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None, implausible_m=s.height_m)
+            else:
                 entry.update(height_m=s.height_m, interval_m=list(s.interval_m), sigma_m=s.sigma_m, mode=s.mode,
                              step_frames=s.step_frames, gait_dip_m=s.gait_dip_m, components_m=s.components_m)
-            else:  # frames that disagree by decimetres: some were two people merged, no height can be told
-                entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None, inconsistent_m=s.sigma_m)
         else:
             entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None)
         out.append(entry)
