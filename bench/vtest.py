@@ -186,8 +186,8 @@ def identity_report(result: dict, labels: dict) -> str:
 
 def box_height_report(result: dict, labels: dict, camera_json: str = CAMERA_JSON) -> str:
     """Reported heights against heights from the labels' boxes (as the held-out test derives
-    heights from its annotators' boxes): each box's top and bottom centre through our camera
-    (tests/data/vtest_camera.json), the median over a person's labelled frames not cut by the
+    heights from its annotators' boxes): each box's top and bottom centre through the camera
+    measured with (``camera_json``, default ours: tests/data/vtest_camera.json), the median over a person's labelled frames not cut by the
     frame, for the people >= MIN_PERSON_PX tall matched to a reported id with a height. Most label
     boxes are our own runs' silhouette boxes (head top to the lowest shoe pixel); a box's bottom
     is the front shoe's toe, nearer the camera than the point under the head, so box heights read

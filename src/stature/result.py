@@ -236,10 +236,11 @@ def is_phantom(record: PersonRecord, min_seen: int, min_score: float) -> bool:
     return record.seen < min_seen or record.max_score < min_score
 
 
-# A standing height over this is no person's (one in millions is taller): it is the pixels of two
+# A standing height over this is no person's (one in millions is taller): it is the pixels of
 # people one behind the other, merged into one tall silhouette throughout (the CCTV stand-in drawn
-# with seed 2: 2.32 and 2.56 m, +-0.03 m, for people of 1.59 and 1.75 m). No height; the reading is
-# kept as ``implausible_m``.
+# with seed 2: 2.32 and 2.56 m, +-0.03 m, for people of 1.59 and 1.75 m; the 2.56 m ran from the
+# head of a walker behind two others to their soles). No height; the reading is kept as
+# ``implausible_m``.
 MAX_STANDING_M = 2.25
 MAX_SIGMA_M = 0.15  # a height this uncertain (1 sigma) is none: its frames disagree by decimetres
 # (vtest.avi re-encoded at 7 fps: a merged pair read 2.43 +- 0.47 m from 2 frames at 1.7 m and 7 at
