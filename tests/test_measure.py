@@ -501,3 +501,30 @@ def test_mostly_hidden_person_needs_more_usable_frames():
     assert not measurable(8, 149, min_used=6)  # 8 clean of 149: as likely two people merged
     assert not measurable(6, 27, min_used=6)  # a pair side by side read 2.07 m from 6 clean of 27
     assert measurable(18, 400, min_used=6) and not measurable(5, 5, min_used=6)
+
+
+def test_a_head_painted_in_far_above_the_detectors_box_is_not_used():
+    """Behind a person who stood still from the first frame the background is a painted-in guess;
+    where it differs from the scene (a dark window painted as the wall around it) the window
+    passed as the head: a 1.90 m man read 2.16 m in every frame. On background never seen empty a
+    head top more than a tenth of the box's height above the detector's box is not believed; on
+    background seen empty, or within the detector's own spread of box tops, it is."""
+    from stature.candidates import Candidate
+    from stature.pipeline import _head_far_above_box
+    from stature.silhouette import Silhouette
+
+    unseen = np.zeros((400, 300), bool)
+    unseen[40:380, 60:200] = True  # where a still person stood in every sample
+
+    def candidate(head_y, source="detector", box_top=100.0):
+        s = Silhouette(np.array([130.0, head_y]), np.array([130.0, 350.0]), np.array([90.0, head_y, 170, 350]),
+                       350.0 - head_y, 0.8, False, True)
+        return Candidate(np.array([90.0, box_top, 170, 350]), 0.9, source, silhouette=s)
+
+    assert _head_far_above_box(unseen, candidate(60.0))  # 40 px above a 250 px box: 16 %
+    assert _head_far_above_box(unseen, candidate(60.0, source="track"))  # a track's predicted box
+    assert not _head_far_above_box(unseen, candidate(80.0))  # 8 %: box tops stop that low at the forehead
+    assert not _head_far_above_box(unseen, candidate(60.0, source="motion"))  # no detector box to compare
+    assert not _head_far_above_box(None, candidate(60.0))
+    seen = np.zeros_like(unseen)
+    assert not _head_far_above_box(seen, candidate(60.0))  # against background seen empty: a real head

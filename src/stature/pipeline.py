@@ -492,6 +492,9 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     ground_m, dh_per_m, along = meter.ground_slope(head, sole, headings)
     cal_sigma = meter.systematic_sigma(head, sole, heights, headings)  # calibration and sole model
     guessed = np.array([_on_unseen(unseen, c.silhouette) for c in candidates])  # located against a guess
+    for c in candidates:
+        if not c.reason and _head_far_above_box(unseen, c):
+            c.reason = "implausible"  # a painted-in guess that differs from the scene passed as the head
     cal_sigma = np.hypot(cal_sigma, np.where(guessed, UNSEEN_SIGMA_FRAC * np.nan_to_num(heights), 0.0))
     # the person's pixels' head-to-sole length over the detector's box height (result.BOX_RATIO_RANGE)
     box_ratio = [c.silhouette.height_px / max(c.box[3] - c.box[1], 1.0) if c.source == "detector" else float("nan")
@@ -528,14 +531,34 @@ UNSEEN_SIGMA_FRAC = 0.013
 
 def _on_unseen(unseen, silhouette, reach: int = 3) -> bool:
     """Is the silhouette's head top or sole within ``reach`` pixels of background never seen empty?"""
+    return _near_unseen(unseen, silhouette.head, reach) or _near_unseen(unseen, silhouette.sole, reach)
+
+
+def _near_unseen(unseen, point, reach: int = 3) -> bool:
     if unseen is None:
         return False
     h, w = unseen.shape
-    for x, y in (silhouette.head, silhouette.sole):
-        xi, yi = int(round(x)), int(round(y))
-        if unseen[max(0, yi - reach):min(h, yi + reach + 1), max(0, xi - reach):min(w, xi + reach + 1)].any():
-            return True
-    return False
+    xi, yi = int(round(point[0])), int(round(point[1]))
+    return bool(unseen[max(0, yi - reach):min(h, yi + reach + 1), max(0, xi - reach):min(w, xi + reach + 1)].any())
+
+
+# The detector's box top on rendered people seen whole (1057 frames of 25 scenes): within 7.5 % of
+# the box's height below the head top in 99 % of frames, 11 % at most. Against background never
+# seen empty a head top farther above the box is no head: the painted-in guess behind a person who
+# stood still throughout differs from the scene there (a dark window painted as the wall around it:
+# a 1.90 m man standing in front of it read 2.16 m in every frame, +-0.05 m)
+UNSEEN_HEAD_ABOVE_BOX = 0.10
+
+
+def _head_far_above_box(unseen, candidate: Candidate) -> bool:
+    """Does the head top of a candidate boxed by the detector (or by a track's prediction of its
+    box) lie on never-seen background, more than UNSEEN_HEAD_ABOVE_BOX of the box's height above
+    the box's top?"""
+    if unseen is None or candidate.source not in ("detector", "track"):
+        return False
+    x0, y0, x1, y1 = candidate.box
+    head = candidate.silhouette.head
+    return head[1] < y0 - UNSEEN_HEAD_ABOVE_BOX * (y1 - y0) and _near_unseen(unseen, head)
 
 
 def still_duplicates(people: list[dict], records: dict, meter: HeightMeter, max_gap: int,
