@@ -188,3 +188,45 @@ def test_the_background_behind_a_person_who_never_moves_is_known_to_be_a_guess()
     _, unseen = background_and_unseen(frames, boxes)
     assert unseen[12:28, 12:18].all()  # behind the one standing still
     assert not unseen[30:50, 40:70].any() and not unseen[:, 60:].any()  # seen empty between the walker's steps
+
+
+def _still_person_with_shoes(seed=8):
+    rng = np.random.default_rng(seed)
+    h, w = 260, 200
+    bg = np.zeros((h, w, 3), np.float64)
+    bg[:100] = (170, 185, 200)  # a wall ...
+    bg[100:] = (110, 110, 115)  # ... over grey asphalt
+    bg += rng.normal(0, 4, bg.shape)
+    person = bg.copy()
+    yy, xx = np.mgrid[0:h, 0:w]
+    person[(xx - 100) ** 2 + (yy - 42) ** 2 <= 11 ** 2] = (120, 150, 205)  # head
+    person[52:130, 82:118] = (235, 235, 235)  # white shirt
+    person[130:225, 86:98] = person[130:225, 102:114] = (140, 160, 190)  # khaki trousers
+    person[225:234, 84:99] = person[225:234, 101:116] = (20, 20, 20)  # black shoes
+    frames = [np.clip(person + rng.normal(0, 1.5, bg.shape), 0, 255).astype(np.uint8) for _ in range(9)]
+    return bg, frames
+
+
+def test_the_legs_below_a_still_persons_short_box_are_painted_out_too():
+    """A person who never moves, whose detector box stops at the knees (SSDLite's boxes do): the
+    median keeps the legs and shoes below the box, and the sole was read at the box's bottom (a
+    1.64 m person read 1.74 m). The legs, the shoes under them included, are painted out and known
+    to be a guess; with a box down to the soles nothing below it is touched."""
+    from stature.motion import background_and_unseen
+
+    bg, frames = _still_person_with_shoes()
+    short = [np.array([[78.0, 30, 122, 170]])] * 9  # stops 64 px above the soles (234)
+    out, unseen = background_and_unseen(frames, short)
+    err = np.abs(out.astype(float) - bg).max(axis=2)
+    assert np.median(err[175:225, 86:98]) < 20 and np.median(err[175:225, 102:114]) < 20  # the legs: asphalt again
+    assert np.median(err[225:234, 84:116]) < 20  # and the shoes
+    assert unseen[180:234, 88:112].all()
+    from stature.motion import legs_below_box
+
+    median = np.median(np.stack(frames), axis=0).round().astype(np.uint8)
+    body = np.abs(median.astype(float) - bg).max(axis=2) > 30  # the person's pixels
+    assert legs_below_box(median, body, np.array([78.0, 30, 122, 236])) is None  # a box down to the soles
+    found = legs_below_box(median, body & (np.arange(260)[:, None] < 170), np.array([78.0, 30, 122, 170]))
+    (x, y), hole = found
+    rows = np.flatnonzero(hole.any(axis=1)) + y
+    assert 225 <= rows.max() <= 240  # down to the shoes' soles, not into the asphalt

@@ -331,10 +331,13 @@ def background_and_unseen(frames: Iterable[np.ndarray], people_boxes: Iterable[n
 def remove_still_people(background: np.ndarray, boxes: np.ndarray, never_seen: np.ndarray) -> np.ndarray:
     """Paint out the people who never moved during the bootstrap (their place was never seen
     empty): each one is cut out of the background by GrabCut inside their box, and the hole is
-    inpainted from the scene around it. Pixels of their box that were seen empty are kept."""
+    inpainted from the scene around it. Pixels of their box that were seen empty are kept. Then
+    the legs of a box that stopped at the knees (:func:`legs_below_box`) are painted out too, and
+    added to ``never_seen`` (changed in place)."""
     out = background.copy()
     h, w = never_seen.shape
     cv2.setRNGSeed(0)  # GrabCut starts from random numbers: the same ones every run (0: the default state)
+    cut = []
     for box in boxes:
         x0, y0, x1, y1 = box
         bw, bh = x1 - x0, y1 - y0
@@ -348,7 +351,74 @@ def remove_still_people(background: np.ndarray, boxes: np.ndarray, never_seen: n
         person = ((gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)).astype(np.uint8)
         hole = (cv2.dilate(person, np.ones((5, 5), np.uint8)) & never_seen[ry0:ry1, rx0:rx1]).astype(bool)
         out[ry0:ry1, rx0:rx1] = fill_rows(roi, hole)
+        person_full = np.zeros((h, w), bool)
+        person_full[ry0:ry1, rx0:rx1] = person > 0
+        cut.append((np.asarray(box, float), person_full))
+    # after all the cuts above: GrabCut's random numbers are drawn for them as they always were
+    for box, person in cut:
+        legs = legs_below_box(background, person, box)
+        if legs is not None:
+            (x, y), hole = legs
+            region = (slice(y, y + hole.shape[0]), slice(x, x + hole.shape[1]))
+            out[region] = fill_rows(out[region], hole)
+            never_seen[region] |= hole
     return out
+
+
+LEGS_BELOW = 0.6  # how far below a still person's box (of its height) their legs may go on
+LEGS_UNLIKE = 40.0  # colour distance (RGB) from the ground at the same rows that is a shoe, not ground
+# ... and only a box this much (of its height) short of the soles is painted on: the detector's box
+# bottoms of rendered people scatter 7 % above the soles (1 % of 1057 frames seen whole). Painting
+# the shoes of a still person 62 px tall whose box was 3 px short (CCTV stand-in) made them foreground,
+# and someone walking just behind took their soles for their own (2.08 m)
+LEGS_SHORT = 0.15
+
+
+def legs_below_box(background: np.ndarray, person: np.ndarray, box: np.ndarray):
+    """The rest of the legs of a person standing still whose detector box stops short of the
+    soles (at the knees, say): where they stood in every sample, the median keeps what lies below
+    the box, and the sole is then read at the box's bottom (a 1.64 m person read 1.74 m in every
+    frame). GrabCut again, over the lower body and LEGS_BELOW of the box's height below it: the
+    lower body as the first cut found it (``person``, a full-size bool mask) surely person, the
+    band below the box probably person, the sides background; what it keeps below the box,
+    joined to the body, is legs, and so are the pixels under them unlike the ground on either
+    side at their rows (dark shoes, which GrabCut leaves to the ground) within a tenth of the
+    box's height. Returns ``((x, y), hole)``: the region's origin and its pixels to paint out
+    (grown by two pixels), or None when the legs found end less than LEGS_SHORT of the box's
+    height below it."""
+    h, w = person.shape
+    x0, y0, x1, y1 = box
+    bw, bh = x1 - x0, y1 - y0
+    rx0, ry0 = int(max(0, x0 - 0.3 * bw)), int(max(0, y0 + 0.5 * bh))
+    rx1, ry1 = int(min(w, x1 + 0.3 * bw)), int(min(h, y1 + LEGS_BELOW * bh))
+    bottom = int(y1) - ry0  # the box's bottom row in the region
+    if ry1 - int(y1) < 4 or bottom <= 0:
+        return None
+    roi = np.ascontiguousarray(background[ry0:ry1, rx0:rx1])
+    body = person[ry0:ry1, rx0:rx1]
+    cx0, cx1 = int(max(0, x0 - rx0)), int(min(roi.shape[1], x1 - rx0))
+    gc = np.full(roi.shape[:2], cv2.GC_BGD, np.uint8)
+    gc[:, cx0:cx1] = cv2.GC_PR_FGD
+    gc[:bottom][body[:bottom]] = cv2.GC_FGD
+    if not (gc == cv2.GC_FGD).any():
+        return None
+    cv2.setRNGSeed(0)
+    cv2.grabCut(roi, gc, None, np.zeros((1, 65)), np.zeros((1, 65)), 3, cv2.GC_INIT_WITH_MASK)
+    fg = (gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)
+    _, labels = cv2.connectedComponents(cv2.dilate(fg.astype(np.uint8), np.ones((5, 5), np.uint8)), connectivity=8)
+    joined = np.isin(labels, np.setdiff1d(np.unique(labels[:bottom][body[:bottom]]), [0]))
+    legs = fg & joined & ~body
+    legs[:bottom] = False
+    rows = np.flatnonzero(legs.any(axis=1))
+    if not len(rows) or rows[-1] - bottom < LEGS_SHORT * bh:  # the box reached the soles, or nearly
+        return None
+    band = np.zeros(roi.shape[:2], bool)
+    band[bottom:min(roi.shape[0], rows[-1] + 1 + int(0.1 * bh)), cx0:cx1] = True
+    d = roi.astype(np.int32) - fill_rows(roi, band).astype(np.int32)
+    unlike = band & (np.einsum("ijk,ijk->ij", d, d) > LEGS_UNLIKE ** 2)
+    _, pieces = cv2.connectedComponents((unlike | legs).astype(np.uint8), connectivity=8)
+    legs |= unlike & np.isin(pieces, np.setdiff1d(np.unique(pieces[legs]), [0]))
+    return (rx0, ry0), cv2.dilate(legs.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
 
 
 def _grabcut_seeds(shape, box: np.ndarray) -> np.ndarray:
