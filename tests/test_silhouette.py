@@ -165,3 +165,29 @@ def test_head_whose_face_matched_the_background_is_kept():
     wide = fig.box + np.array([-0.8 * w, 0, 0.8 * w, 0])
     s = locate_person(speck, hairless, bg, wide, fig.up)
     assert _errors(fig, s)[0] > 0.12 * H
+
+
+def test_a_head_cut_by_the_top_edge_is_cut_though_its_box_is_not():
+    """A low camera tilted down sees a walker's head above the frame; the detector's box stops a
+    few pixels below the top row, and on rendered video the cleaning around the head pulled the
+    head top 2-8 px off the edge (a 1.85 m walker read 1.53 m): where the raw foreground runs on
+    from the head top to the frame's edge the person is cut by it; a head with background above it,
+    or a region inside the frame, is not. The figure below (head top 20 px above the frame, box 5 px
+    below its top) is cut either way."""
+    from stature.silhouette import FOREGROUND, _head_runs_out
+
+    inside = np.ones((120, 60), bool)
+    inside[:6] = False  # the region reaches 6 rows above the frame's top
+    m = np.zeros((120, 60), np.uint8)
+    m[6:110, 22:38] = FOREGROUND  # the head and body, cut flat by the frame's top (row 6)
+    assert _head_runs_out(m, inside, 30.0, 11.0, 100.0)  # the cleaned head top 5 px below the edge
+    m[6:20] = 0  # background between the frame's top and a head top at row 20
+    assert not _head_runs_out(m, inside, 30.0, 20.0, 90.0)
+    assert not _head_runs_out(m, np.ones_like(inside), 30.0, 20.0, 90.0)  # the region lies inside the frame
+
+    rng = np.random.default_rng(4)
+    cut = render_figure(top=(80, -20), height=140, rng=rng)
+    mask, bg = _mask(cut, rng)
+    box = cut.box.copy()
+    box[1] = 5  # the detector's box stops below the top row
+    assert locate_person(cut.image, mask, bg, box, cut.up).touches_edge
