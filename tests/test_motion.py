@@ -230,3 +230,20 @@ def test_the_legs_below_a_still_persons_short_box_are_painted_out_too():
     (x, y), hole = found
     rows = np.flatnonzero(hole.any(axis=1)) + y
     assert 225 <= rows.max() <= 240  # down to the shoes' soles, not into the asphalt
+
+
+def test_samples_taken_in_fading_light_are_brought_to_one_light():
+    """The background's samples taken while the light fades to half: their spread from the median
+    was the light's, and MOG2 seeded with it missed a walker. Brought to one light, the spread is
+    the noise again, and a frame at full light is left as it is."""
+    from stature.motion import noise_variance, same_light
+
+    rng = np.random.default_rng(9)
+    bg, _ = _scene(9)
+    frames = [np.clip(bg * light + rng.normal(0, 1.5, bg.shape), 0, 255).astype(np.uint8)
+              for light in np.linspace(1.0, 0.5, 7)]
+    raw = noise_variance(frames, np.median(np.stack(frames), axis=0))
+    even = same_light(frames)
+    assert np.array_equal(even[3], frames[3])  # the reference: the middle sample
+    assert noise_variance(even, np.median(np.stack(even), axis=0)) < 0.05 * raw
+    assert np.abs(even[0].astype(int) - even[-1].astype(int)).mean() < 2.5

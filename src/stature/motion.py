@@ -272,6 +272,25 @@ def brightness_gain(frame: np.ndarray, background: np.ndarray, step: int = 8) ->
     return float(np.median(f / b))
 
 
+def same_light(frames: list[np.ndarray], tolerance: float = 0.01, change: float = 0.05) -> list[np.ndarray]:
+    """The frames scaled to the brightness of the middle one (:func:`brightness_gain`), for the
+    background's samples: taken over seconds of fading light, their median is a blend and their
+    spread from it is the light's, not the noise's; seeded with that spread MOG2 took a walker's
+    grey top and khaki trousers for background (a rendered 1280x720 scene whose light fell to
+    half: the walker was never measured; with the samples brought to one light, +1.1 cm). Only
+    where the light changes: some sample ``change`` (5 %) brighter or darker than the middle one.
+    vtest.avi's samples lie within 1.1 %, and scaling its one sample off by more than 1 % moved
+    the crowd's outcome (16 of 19 people one id instead of 19)."""
+    if len(frames) < 2:
+        return list(frames)
+    ref = frames[len(frames) // 2]
+    gains = [brightness_gain(frame, ref) for frame in frames]
+    if max(abs(g - 1.0) for g in gains) < change:
+        return list(frames)
+    return [frame if abs(g - 1.0) < tolerance else cv2.convertScaleAbs(frame, alpha=1.0 / g)
+            for frame, g in zip(frames, gains)]
+
+
 def shadow_like(frame: np.ndarray, background: np.ndarray, darkest: float = 0.45,
                 lightest: float = 0.95, chroma_tol: float = 0.06) -> np.ndarray:
     """Boolean mask of pixels that look like the background under a shadow: darker by a ratio in

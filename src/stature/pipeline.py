@@ -33,7 +33,7 @@ from .calibration import Calibration
 from .candidates import Candidate, detector_tiles, motion_blobs, start_detecting
 from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
-from .motion import background_and_unseen, enlarge_boxes, make_motion, noise_variance
+from .motion import background_and_unseen, enlarge_boxes, make_motion, noise_variance, same_light
 from .result import (FrameRow, Recorder, build_result, fragment_heights, is_fragment, join_fragments,
                      summarise_people, untangle_pairs)
 from .silhouette import locate_person
@@ -183,6 +183,7 @@ class HeightMeasurer:
             boxes += [_boxes_of(f) for f in found]
             if not frames:
                 return
+            frames = same_light(frames)  # a light that fades over the samples is no noise
             background, self.unseen = background_and_unseen(frames, still_boxes_everywhere(frames, boxes))
             self.motion.seed(background, noise_variance(frames, background, boxes))
 
