@@ -174,16 +174,16 @@ def test_a_head_cut_by_the_top_edge_is_cut_though_its_box_is_not():
     from the head top to the frame's edge the person is cut by it; a head with background above it,
     or a region inside the frame, is not. The figure below (head top 20 px above the frame, box 5 px
     below its top) is cut either way."""
-    from stature.silhouette import FOREGROUND, _head_runs_out
+    from stature.silhouette import FOREGROUND, _head_runs_out, _near_outside
 
     inside = np.ones((120, 60), bool)
     inside[:6] = False  # the region reaches 6 rows above the frame's top
     m = np.zeros((120, 60), np.uint8)
     m[6:110, 22:38] = FOREGROUND  # the head and body, cut flat by the frame's top (row 6)
-    assert _head_runs_out(m, inside, 30.0, 11.0, 100.0)  # the cleaned head top 5 px below the edge
+    assert _head_runs_out(m, _near_outside(inside), 30.0, 11.0, 100.0)  # the cleaned head top 5 px below the edge
     m[6:20] = 0  # background between the frame's top and a head top at row 20
-    assert not _head_runs_out(m, inside, 30.0, 20.0, 90.0)
-    assert not _head_runs_out(m, np.ones_like(inside), 30.0, 20.0, 90.0)  # the region lies inside the frame
+    assert not _head_runs_out(m, _near_outside(inside), 30.0, 20.0, 90.0)
+    assert not _head_runs_out(m, _near_outside(np.ones_like(inside)), 30.0, 20.0, 90.0)  # the region lies inside the frame
 
     rng = np.random.default_rng(4)
     cut = render_figure(top=(80, -20), height=140, rng=rng)

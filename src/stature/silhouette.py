@@ -123,8 +123,9 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
     tight = np.r_[corners.min(axis=0), corners.max(axis=0)]
     near_bottom = h_img - 1 - max(EDGE_MARGIN_PX, EDGE_MARGIN_FRAC * h_img)
     height_px = float(bottom - top_y)
-    touches = _touches_edge(person, inside) or _box_at_edge(box, (w_img, h_img)) or tight[3] >= near_bottom \
-        or box[3] >= near_bottom or _head_runs_out(m, inside, top_x, top_y, height_px)
+    near = _near_outside(inside)
+    touches = _touches_edge(person, inside, near=near) or _box_at_edge(box, (w_img, h_img)) \
+        or tight[3] >= near_bottom or box[3] >= near_bottom or _head_runs_out(m, near, top_x, top_y, height_px)
     width_px = float(cols[-1] - cols[0] + 1)
     upright = height_px / max(width_px, 1.0) >= MIN_ASPECT and _tilt_deg(person[:int(top_y + height_px / 2)]) <= MAX_TILT_DEG
     cx0, cy0, cx1, cy1 = core_box
@@ -401,34 +402,39 @@ def _smooth3(v: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- checks
-def _touches_edge(person: np.ndarray, inside: np.ndarray, margin: float = EDGE_MARGIN_PX) -> bool:
-    """Does the person reach the frame's border (pixels within ``margin`` of outside-the-frame pixels)?"""
+def _near_outside(inside: np.ndarray, margin: float = EDGE_MARGIN_PX) -> np.ndarray | None:
+    """Pixels within ``margin`` of outside-the-frame pixels (bool), None when the region lies inside."""
     outside = ~inside
     if not outside.any():
-        return False
+        return None
     k = int(np.ceil(margin)) * 2 + 1
-    near = cv2.dilate(outside.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
-    return bool((person & near).any())
+    return cv2.dilate(outside.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
 
 
-def _head_runs_out(m: np.ndarray, inside: np.ndarray, top_x: float, top_y: float, height_px: float) -> bool:
-    """Does the raw foreground run on from the head top to the frame's edge (upright pixels)? The
-    cleaning around the head (HEAD_OPENING) pulls a head cut flat by the edge a few pixels off it:
-    a camera 1.0 m up, tilted 17 deg down, saw a 1.85 m walker's head 20-25 px above the frame and
-    read 1.53 m from head tops 2-8 px below its top row. So: over the head's middle (a tenth of the
+def _touches_edge(person: np.ndarray, inside: np.ndarray, margin: float = EDGE_MARGIN_PX,
+                  near: np.ndarray | None = None) -> bool:
+    """Does the person reach the frame's border (pixels within ``margin`` of outside-the-frame
+    pixels; ``near``: those pixels, if already found)?"""
+    near = _near_outside(inside, margin) if near is None else near
+    return near is not None and bool((person & near).any())
+
+
+def _head_runs_out(m: np.ndarray, near: np.ndarray | None, top_x: float, top_y: float, height_px: float) -> bool:
+    """Does the raw foreground run on from the head top to the frame's edge (upright pixels;
+    ``near``: the pixels beside outside-the-frame ones, :func:`_near_outside`)? The cleaning
+    around the head (HEAD_OPENING) pulls a head cut flat by the edge a few pixels off it: a camera
+    1.0 m up, tilted 17 deg down, saw a 1.85 m walker's head 20-25 px above the frame and read
+    1.53 m from head tops 2-8 px below its top row. So: over the head's middle (a tenth of the
     height wide) every row from the head top up to a row beside outside-the-frame pixels has
     foreground or shadow pixels."""
-    outside = ~inside
-    if not outside.any():
+    if near is None:
         return False
     half = max(1, int(round(0.05 * height_px)))
     x0, x1 = max(0, int(round(top_x)) - half), min(m.shape[1], int(round(top_x)) + half + 1)
     y1 = int(np.floor(top_y)) + 1
     if x1 <= x0 or y1 <= 0:
         return False
-    k = int(np.ceil(EDGE_MARGIN_PX)) * 2 + 1
-    near = cv2.dilate(outside.astype(np.uint8), np.ones((k, k), np.uint8))[:y1, x0:x1] > 0
-    rows_near = np.flatnonzero(near.any(axis=1))
+    rows_near = np.flatnonzero(near[:y1, x0:x1].any(axis=1))
     if not len(rows_near):
         return False
     raw = (m[:y1, x0:x1] == FOREGROUND) | (m[:y1, x0:x1] == SHADOW)
