@@ -141,6 +141,26 @@ def test_one_person_with_a_hand_up_a_pole_beside_and_a_speck_has_one_head():
     assert abs(_errors(fig, s)[0]) < 0.6
 
 
+def test_grey_hair_above_a_row_that_matched_the_background_is_still_the_head():
+    """Behind a still person the background is a painted-in guess; on fresh seed 11 one row of
+    grey hair (MOG2: shadow) matched it across the head, 4 px below the top, and the cleaning
+    opening took the thin band of hair above: a standing 1.90 m man read -3.9 cm. Where the
+    background is such a guess, a gap one row tall is closed first."""
+    rng = np.random.default_rng(2)
+    bg = np.full((240, 160, 3), 170, np.uint8)
+    fig = render_figure(height=160, background=bg, colours={"hair": (120, 120, 120)}, rng=rng)
+    mask, model_bg = _mask(fig, rng)
+    row = int(fig.head[1]) + 4
+    x = int(fig.head[0])
+    holed = mask.copy()
+    holed[row, x - 6:x + 7] = 0  # the hair matched the background along this row
+    guess = np.zeros(mask.shape, bool)
+    x0, y0, x1, y1 = fig.box.astype(int)
+    guess[y0 - 5:y1, x0:x1] = True  # where the person stood in every sample
+    s = locate_person(fig.image, holed, model_bg, fig.box, fig.up, unseen=guess)
+    assert abs(_errors(fig, s)[0]) < 0.5
+
+
 def test_head_whose_face_matched_the_background_is_kept():
     """Only the hair passed as foreground: the face and neck (there in the image, unlike the
     background) are a gap in the mask; the hair above it is still the head top. A speck as far

@@ -310,7 +310,7 @@ class HeightMeasurer:
             candidates = _candidates(found, mask, index, self.tracker, self.meter)
         with timer("silhouette"):
             candidates = _measure_silhouettes(normal, mask, background, candidates, self.meter, opts,
-                                              self.motion.coarse_mask)
+                                              self.motion.coarse_mask, self.unseen)
         with timer("tracker"):
             rows = _track_and_record(normal, index, candidates, self.meter, self.tracker, self.recorder, self.fps, mask,
                                      self.unseen)
@@ -399,13 +399,13 @@ def _candidates(found, mask, index, tracker: Tracker, meter: HeightMeter) -> lis
 
 
 def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter, opts,
-                         coarse_mask: bool = False) -> list[Candidate]:
+                         coarse_mask: bool = False, unseen=None) -> list[Candidate]:
     """Head top and sole of each candidate; drops those without enough person pixels and marks
     the frames that cannot be used."""
     kept = []
     for c in candidates:
         up = meter.up([(c.box[0] + c.box[2]) / 2, c.box[3]])
-        s = locate_person(frame, mask, background, c.box, up, coarse_mask=coarse_mask)
+        s = locate_person(frame, mask, background, c.box, up, coarse_mask=coarse_mask, unseen=unseen)
         need = opts.min_foreground_confident if c.score >= opts.confident_score else opts.min_foreground
         if s is None or (mask is not None and s.foreground < need):
             continue

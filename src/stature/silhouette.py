@@ -41,6 +41,7 @@ HEAD_FRACTION = 0.15  # the top part of the silhouette that is cleaned of specks
 HEAD_OPENING = 0.05  # ... by an opening with a disk of this diameter (of the height; a head is ~0.13)
 FEET_FRACTION = 0.1  # the bottom part of the silhouette where a cast shadow may join it
 _OPEN_KERNEL = np.ones((3, 3), np.uint8)
+_ROW_GAP_KERNEL = np.ones((3, 1), np.uint8)  # closes gaps one row tall
 # foreground thinner than this (pixels, vertically) is no body part: a fluttering tape or wire, a
 # line of compression residue; left in, it joins a person to the things it runs through
 _THIN_KERNEL = np.ones((5, 1), np.uint8)
@@ -84,11 +85,12 @@ class _Upright:
 
 
 def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.ndarray | None,
-                  box, up=(0.0, -1.0), coarse_mask: bool = False) -> Silhouette | None:
+                  box, up=(0.0, -1.0), coarse_mask: bool = False, unseen: np.ndarray | None = None) -> Silhouette | None:
     """The person's head top and sole near the detector ``box``; None when no person pixels are
     there (no foreground: a detection of something static, or a false one). ``coarse_mask``: the
     mask was made on shrunk frames and grown back (blocks of pixels); its outline is then redrawn
-    to the pixel from the colour difference to the background (:func:`_sharpen_outline`)."""
+    to the pixel from the colour difference to the background (:func:`_sharpen_outline`).
+    ``unseen``: the pixels (bool, frame-sized) whose background is a painted-in guess."""
     box = np.asarray(box, float)
     h_img, w_img = frame.shape[:2]
     if mask is None:
@@ -105,7 +107,8 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
             m = _sharpen_outline(m, img, bg)
         inside = region.warp(np.full((h_img, w_img), 255, np.uint8), nearest=True) > 0
         core_box = _box_in_upright(region, box, CORE_INSET)
-        person = _person_pixels(m, img, bg, core_box, _box_in_upright(region, box))
+        guess = region.warp(unseen.astype(np.uint8), nearest=True) > 0 if unseen is not None else None
+        person = _person_pixels(m, img, bg, core_box, _box_in_upright(region, box), guess)
         if person is None:
             return None
         if not (person[0] & inside[0]).any():
@@ -191,7 +194,8 @@ def _sharpen_outline(m: np.ndarray, img: np.ndarray, bg: np.ndarray) -> np.ndarr
     return out
 
 
-def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, box) -> np.ndarray | None:
+def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, box,
+                   guess: np.ndarray | None = None) -> np.ndarray | None:
     fg = cv2.morphologyEx((m == FOREGROUND).astype(np.uint8), cv2.MORPH_OPEN, _THIN_KERNEL).astype(bool)
     shadow = m == SHADOW
     blob = _person_components(fg, core, box)
@@ -210,7 +214,16 @@ def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, 
     head_end = int(top + HEAD_FRACTION * (bottom - top)) + 1
     k = max(3, int(round(HEAD_OPENING * (bottom - top))) | 1)  # a disk well inside the head's width
     disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
-    opened = cv2.morphologyEx(person[:head_end].astype(np.uint8), cv2.MORPH_OPEN, disk)
+    head = person[:head_end].astype(np.uint8)
+    if guess is not None:
+        # where the background is a painted-in guess (behind a still person), first a gap one row
+        # tall is closed: a row where the hair matched the guess left the hair above it a band
+        # thinner than the disk, and the opening took it (a standing 1.90 m man read -3.9 cm).
+        # Elsewhere it is not: everywhere, it moved the CCTV stand-in's small walkers' head tops
+        # (one 1.55 m walker read 1.87 m)
+        closed = cv2.morphologyEx(head, cv2.MORPH_CLOSE, _ROW_GAP_KERNEL)
+        head = np.where(guess[:head_end], closed, head)
+    opened = cv2.morphologyEx(head, cv2.MORPH_OPEN, disk)
     person[:head_end] = opened.astype(bool)
     if not person.any():  # a small speck of a blob: the opening took it all
         return None
