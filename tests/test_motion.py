@@ -232,6 +232,25 @@ def test_the_legs_below_a_still_persons_short_box_are_painted_out_too():
     assert 225 <= rows.max() <= 240  # down to the shoes' soles, not into the asphalt
 
 
+def test_the_knees_where_the_two_cuts_meet_are_painted_out_too():
+    """The first cut (GrabCut in the box) can leave out the knees just above the box's bottom; the
+    legs' cut painted from the box's bottom down, so a band of leg stayed in the background there,
+    cutting the person's pixels in two at the knee (fresh seed 13: a still 1.64 m person's soles
+    were lost after 50 frames, +3.2 cm). The legs' hole starts a tenth of the box's height above
+    its bottom."""
+    from stature.motion import legs_below_box
+
+    bg, frames = _still_person_with_shoes()
+    median = np.median(np.stack(frames), axis=0).round().astype(np.uint8)
+    body = np.abs(median.astype(float) - bg).max(axis=2) > 30
+    first_cut = body & (np.arange(260)[:, None] < 160)  # stopped 10 px above the box's bottom (170)
+    (x, y), hole = legs_below_box(median, first_cut, np.array([78.0, 30, 122, 170]))
+    full = np.zeros(body.shape, bool)
+    full[y:y + hole.shape[0], x:x + hole.shape[1]] = hole
+    knees = body[160:170] & ~first_cut[160:170]
+    assert knees.any() and full[160:170][knees].all()
+
+
 def test_samples_taken_in_fading_light_are_brought_to_one_light():
     """The background's samples taken while the light fades to half: their spread from the median
     was the light's, and MOG2 seeded with it missed a walker. Brought to one light, the spread is

@@ -385,6 +385,7 @@ def remove_still_people(background: np.ndarray, boxes: np.ndarray, never_seen: n
 
 
 LEGS_BELOW = 0.6  # how far below a still person's box (of its height) their legs may go on
+LEGS_SEAM = 0.1  # ... painted from this much above the box's bottom (of its height: the two cuts meet there)
 LEGS_UNLIKE = 40.0  # colour distance (RGB) from the ground at the same rows that is a shoe, not ground
 # ... and only a box this much (of its height) short of the soles is painted on: the detector's box
 # bottoms of rendered people scatter 7 % above the soles (1 % of 1057 frames seen whole). Painting
@@ -429,6 +430,12 @@ def legs_below_box(background: np.ndarray, person: np.ndarray, box: np.ndarray):
     legs = fg & joined & ~body
     legs[:bottom] = False
     rows = np.flatnonzero(legs.any(axis=1))
+    # and the knees just above the box's bottom that the first cut left out (GrabCut drops the
+    # pixels near the edge of its region): painted from a tenth of the box's height above it
+    seam = max(0, bottom - int(round(LEGS_SEAM * bh)))
+    knees = fg & joined & ~body
+    knees[:seam] = False
+    knees[bottom:] = False
     if not len(rows) or rows[-1] - bottom < LEGS_SHORT * bh:  # the box reached the soles, or nearly
         return None
     band = np.zeros(roi.shape[:2], bool)
@@ -437,7 +444,7 @@ def legs_below_box(background: np.ndarray, person: np.ndarray, box: np.ndarray):
     unlike = band & (np.einsum("ijk,ijk->ij", d, d) > LEGS_UNLIKE ** 2)
     _, pieces = cv2.connectedComponents((unlike | legs).astype(np.uint8), connectivity=8)
     legs |= unlike & np.isin(pieces, np.setdiff1d(np.unique(pieces[legs]), [0]))
-    return (rx0, ry0), cv2.dilate(legs.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    return (rx0, ry0), cv2.dilate((legs | knees).astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
 
 
 def _grabcut_seeds(shape, box: np.ndarray) -> np.ndarray:
