@@ -390,8 +390,8 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
     cf = np.array([o["cf"] for o in observations])
     span = float(d.max() - d.min())
     if span < MIN_DISTANCE_SPAN_FRAC * h:
-        raise UserError(f"the marker covers only {span:.0f} px of distance from the frame's bottom (need "
-                        f"{MIN_DISTANCE_SPAN_FRAC * h:.0f} px, a tenth of the frame): carry it from near the "
+        raise UserError(f"the marker covers only {span:.1f} px of distance from the frame's bottom (need "
+                        f"{MIN_DISTANCE_SPAN_FRAC * h:.1f} px, a tenth of the frame): carry it from near the "
                         "camera to the far end of the area where people will walk")
     rules = fit_all_rules(d, cf, size_m=marker.size_m)
     chosen = rule or choose_rule(rules)
