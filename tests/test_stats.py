@@ -125,3 +125,40 @@ def test_walker_crossing_the_view_is_not_corrected():
     assert np.abs(stride_free_heights(f, h, ground, slope, 13.0, along=np.zeros(len(f))) - h).max() == 0
     half = stride_free_heights(f, h, ground, slope, 13.0, along=np.full(len(f), 0.5))
     np.testing.assert_allclose(half - h, (full - h) / 2, atol=1e-12)
+
+
+def _walker_record(speed_mps: float, cut_top_above: float | None, true_m: float = 1.80, dip_m: float = 0.04):
+    """A walker's per-frame rows at 25 fps (steps of 12.5 frames, the head dipping ``dip_m`` at
+    double support); frames whose momentary height is within ``cut_top_above`` of the standing
+    height are cut by the frame's top (the head above it)."""
+    from stature.result import FrameRow, PersonRecord
+
+    rng = np.random.default_rng(3)
+    rec = PersonRecord()
+    for f in range(150):
+        h = true_m - 0.5 * dip_m * (1 - np.cos(2 * np.pi * f / 12.5)) + rng.normal(0, 0.002)
+        cut = cut_top_above is not None and h > true_m - cut_top_above
+        rec.add(FrameRow(f, np.array([0.0, 0.0 if cut else 5.0, 50.0, 200.0]), np.zeros(2), np.zeros(2), h,
+                         not cut, "cut by edge" if cut else "", 0.009, 0.002, 0.9, speed_mps,
+                         float("nan"), float("nan"), float("nan"), 1.0, cut))
+    return rec
+
+
+def test_a_walker_whose_head_leaves_the_top_at_mid_stance_is_measured_from_the_dips_and_said_so():
+    """A low camera tilted down: a walker's head goes above the frame's top at every mid-stance and
+    comes back at double support, so only the lower phase is measured (fresh seed 31: 1.768 m read
+    1.732, interval missed). Frames cut by the top among the used ones: the height is taken half
+    the gait dip up, with half the dip in its 1-sigma. Walkers cut otherwise, or people standing,
+    are left as they are."""
+    from stature.result import peaks_cut_by_top, summarise_people
+
+    for cut in (0.02, 0.035):  # the step peaks fitted to the lower phase; too few frames for steps
+        censored = _walker_record(1.2, cut_top_above=cut)
+        assert peaks_cut_by_top(censored)
+        plain = summarise_height(censored.frames, censored.heights, 25.0, 0.009, calibration_sigma_m=0.002)
+        assert plain.height_m < 1.80 - 0.02 and plain.interval_m[1] < 1.80  # short, and not covered
+        person = summarise_people({1: censored}, {1: [1]}, 25.0, min_seen=5)[0]
+        assert abs(person["height_m"] - 1.80) < 0.02 and person["interval_m"][0] <= 1.80 <= person["interval_m"][1]
+        assert "censored" in person["components_m"]
+    assert not peaks_cut_by_top(_walker_record(1.2, cut_top_above=None))  # seen whole: nothing changes
+    assert not peaks_cut_by_top(_walker_record(0.0, cut_top_above=0.012))  # not walking: no gait dip

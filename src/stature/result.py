@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .stats import stride_free_heights, summarise_height
+from .heights import WALKING_MPS
+from .stats import stride_free_heights, summarise_height, with_censored_peaks
 from .tracker import at_image_side
 
 CSV_COLUMNS = ("frame", "id", "x0", "y0", "x1", "y1", "head_x", "head_y", "sole_x", "sole_y", "height_m", "used", "reason")
@@ -59,6 +60,7 @@ class FrameRow:
     dh_per_m: float = float("nan")  # the height's change per metre of moving the sole away from the camera
     along: float = float("nan")  # |cos| between the walking direction and the line of sight (0: standing)
     box_ratio: float = float("nan")  # head-to-sole length of the person's pixels / the detector box's height
+    cut_top: bool = False  # cut by the frame's top edge (the head above it)
 
 
 @dataclass
@@ -74,6 +76,7 @@ class PersonRecord:
     dh_per_m: array = field(default_factory=lambda: array("d"))
     along: array = field(default_factory=lambda: array("d"))
     box_ratios: array = field(default_factory=lambda: array("d"))
+    top_cut: array = field(default_factory=lambda: array("l"))  # frames cut by the frame's top edge
     seen: int = 0
     max_score: float = 0.0
     first_frame: int = -1
@@ -112,6 +115,8 @@ class PersonRecord:
             self.box_ratios.append(row.box_ratio)
         else:
             self.not_used[row.reason] = self.not_used.get(row.reason, 0) + 1
+            if row.cut_top:
+                self.top_cut.append(row.frame)
         self.rows.append(row.frame, row.box, row.height_m if row.used else None, row.used, row.reason)
 
     def absorb(self, other: "PersonRecord") -> None:
@@ -125,6 +130,7 @@ class PersonRecord:
         self.dh_per_m += other.dh_per_m
         self.along += other.along
         self.box_ratios += other.box_ratios
+        self.top_cut += other.top_cut
         self.seen += other.seen
         self.max_score = max(self.max_score, other.max_score)
         self.first_frame = min(self.first_frame, other.first_frame)
@@ -379,6 +385,20 @@ def box_ratio(rec: PersonRecord) -> float:
     return float(np.median(r)) if len(r) >= MIN_BOX_RATIOS else 1.0
 
 
+TOP_CUT_SHARE = 0.25  # a walker cut by the frame's top in this share of their frames between used ones ...
+
+
+def peaks_cut_by_top(rec: PersonRecord, share: float = TOP_CUT_SHARE) -> bool:
+    """Was a walker's tallest phase cut off? Their head left the frame's top at mid-stance and came
+    back at double support: the frames cut by the top edge lie among the used ones, ``share`` or
+    more of both together (fresh seed 31: a 1.768 m walker used only at 1.728-1.742 m read -3.5 cm)."""
+    if not len(rec.frames) or not len(rec.top_cut) or float(np.median(rec.speeds)) < WALKING_MPS:
+        return False
+    lo, hi = min(rec.frames), max(rec.frames)
+    among = sum(lo < f < hi for f in rec.top_cut)
+    return among >= share * (among + len(rec.frames))
+
+
 def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int]], fps: float, min_seen: int,
                      min_score: float = 0.3, min_used: int = 5) -> list[dict]:
     """One entry per real person (tracks seen at least ``min_seen`` frames), by first appearance;
@@ -400,6 +420,8 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
                 heights = stride_free_heights(rec.frames, rec.heights, rec.ground_m, rec.dh_per_m, s.step_frames,
                                               along=rec.along)
                 s = summarise_height(rec.frames, heights, fps, **common, step_frames_hint=s.step_frames)
+            if peaks_cut_by_top(rec):
+                s = with_censored_peaks(s)
             ratio = box_ratio(rec)
             if not BOX_RATIO_RANGE[0] <= ratio <= BOX_RATIO_RANGE[1]:  # not the person's pixels: no height
                 entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None, box_ratio=ratio)

@@ -100,6 +100,23 @@ def summarise_height(frames, heights, fps: float, m_per_px: float, noise_m: floa
                          float(step) if step else None, float(dip) if dip else None, n_steps, components)
 
 
+CENSORED_DIP_FRAC = 0.023  # a walker's head dips this share of their height from mid-stance to double support (3-5 cm)
+
+
+def with_censored_peaks(summary: HeightSummary, dip_frac: float = CENSORED_DIP_FRAC) -> HeightSummary:
+    """The standing height of a walker whose tallest phase was never measured (the head above the
+    frame's top at mid-stance, the frames near double support used): the height is somewhere
+    between what was measured and that plus the gait dip (``dip_frac`` of the height). It is taken
+    at the middle, half the dip up, and half the dip is added to its 1-sigma as ``censored``."""
+    half_dip = 0.5 * dip_frac * summary.height_m
+    components = dict(summary.components_m, censored=float(half_dip))
+    sigma = float(np.sqrt(sum(v * v for v in components.values())))
+    value = summary.height_m + half_dip
+    half = 1.959964 * sigma
+    return HeightSummary(float(value), (float(value - half), float(value + half)), sigma, summary.mode,
+                         summary.n_frames, summary.step_frames, summary.gait_dip_m, summary.n_steps, components)
+
+
 # ---------------------------------------------------------------------- internals
 def _on_grid(frames: np.ndarray, heights: np.ndarray) -> np.ndarray:
     """Heights on a regular frame grid from the first to the last frame, NaN where missing
