@@ -427,14 +427,14 @@ def legs_below_box(background: np.ndarray, person: np.ndarray, box: np.ndarray):
     fg = (gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)
     _, labels = cv2.connectedComponents(cv2.dilate(fg.astype(np.uint8), np.ones((5, 5), np.uint8)), connectivity=8)
     joined = np.isin(labels, np.setdiff1d(np.unique(labels[:bottom][body[:bottom]]), [0]))
-    legs = fg & joined & ~body
+    beyond_body = fg & joined & ~body
+    legs = beyond_body.copy()
     legs[:bottom] = False
     rows = np.flatnonzero(legs.any(axis=1))
     # and the knees just above the box's bottom that the first cut left out (GrabCut drops the
     # pixels near the edge of its region): painted from a tenth of the box's height above it
-    seam = max(0, bottom - int(round(LEGS_SEAM * bh)))
-    knees = fg & joined & ~body
-    knees[:seam] = False
+    knees = beyond_body
+    knees[:max(0, bottom - int(round(LEGS_SEAM * bh)))] = False
     knees[bottom:] = False
     if not len(rows) or rows[-1] - bottom < LEGS_SHORT * bh:  # the box reached the soles, or nearly
         return None

@@ -107,7 +107,7 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
             m = _sharpen_outline(m, img, bg)
         inside = region.warp(np.full((h_img, w_img), 255, np.uint8), nearest=True) > 0
         core_box = _box_in_upright(region, box, CORE_INSET)
-        guess = region.warp(unseen.astype(np.uint8), nearest=True) > 0 if unseen is not None else None
+        guess = region.warp(unseen.view(np.uint8), nearest=True) > 0 if unseen is not None else None  # (no copy)
         person = _person_pixels(m, img, bg, core_box, _box_in_upright(region, box), guess)
         if person is None:
             return None

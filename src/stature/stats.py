@@ -94,10 +94,16 @@ def summarise_height(frames, heights, fps: float, m_per_px: float, noise_m: floa
         "calibration": float(calibration_sigma_m),
         "gait_model": float(gait_model_frac * dip) if dip else 0.0,
     }
+    sigma, interval = _interval(value, components)
+    return HeightSummary(float(value), interval, sigma, mode, n,
+                         float(step) if step else None, float(dip) if dip else None, n_steps, components)
+
+
+def _interval(value: float, components: dict) -> tuple[float, tuple[float, float]]:
+    """1-sigma of independent error parts (1-sigma each) and the 95 % interval around ``value``."""
     sigma = float(np.sqrt(sum(v * v for v in components.values())))
     half = 1.959964 * sigma
-    return HeightSummary(float(value), (float(value - half), float(value + half)), sigma, mode, n,
-                         float(step) if step else None, float(dip) if dip else None, n_steps, components)
+    return sigma, (float(value - half), float(value + half))
 
 
 CENSORED_DIP_FRAC = 0.023  # a walker's head dips this share of their height from mid-stance to double support (3-5 cm)
@@ -110,11 +116,10 @@ def with_censored_peaks(summary: HeightSummary, dip_frac: float = CENSORED_DIP_F
     at the middle, half the dip up, and half the dip is added to its 1-sigma as ``censored``."""
     half_dip = 0.5 * dip_frac * summary.height_m
     components = dict(summary.components_m, censored=float(half_dip))
-    sigma = float(np.sqrt(sum(v * v for v in components.values())))
-    value = summary.height_m + half_dip
-    half = 1.959964 * sigma
-    return HeightSummary(float(value), (float(value - half), float(value + half)), sigma, summary.mode,
-                         summary.n_frames, summary.step_frames, summary.gait_dip_m, summary.n_steps, components)
+    value = float(summary.height_m + half_dip)
+    sigma, interval = _interval(value, components)
+    return HeightSummary(value, interval, sigma, summary.mode, summary.n_frames, summary.step_frames,
+                         summary.gait_dip_m, summary.n_steps, components)
 
 
 # ---------------------------------------------------------------------- internals
