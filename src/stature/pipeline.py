@@ -36,7 +36,7 @@ from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import background_and_unseen, enlarge_boxes, make_motion, noise_variance, same_light
 from .result import (FrameRow, Recorder, build_result, fragment_heights, is_fragment, join_fragments,
                      summarise_people, untangle_pairs)
-from .silhouette import locate_person
+from .silhouette import EDGE_MARGIN_PX, locate_person  # (cut at the top: a box within the edge margin of the top row)
 from .tracker import Tracker, box_iou, overlap_ratio, torso_colours
 from .video import VideoSource
 
@@ -427,7 +427,6 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
     return kept
 
 
-TOP_CUT_PX = 2.0  # a frame cut by the edge whose box reaches this close to the top row: the head is above it
 SAME_SILHOUETTE = 0.05  # two candidates whose head tops and soles lie this close (of the height) found one person
 
 
@@ -516,7 +515,7 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
                        not reason, reason, float(m_per_px[k]), float(cal_sigma[k]),
                        c.score if c.source == "detector" else 0.0, float(np.linalg.norm(headings[k])),
                        float(ground_m[k]), float(dh_per_m[k]), float(along[k]),
-                       box_ratio[k], reason == "cut by edge" and min(c.box[1], c.silhouette.box[1]) <= TOP_CUT_PX)
+                       box_ratio[k], reason == "cut by edge" and min(c.box[1], c.silhouette.box[1]) <= EDGE_MARGIN_PX)
         pid = tracker.public_id(int(keys[k]))
         recorder.add(int(keys[k]), pid, row)
         rows.append((pid, row))
