@@ -276,3 +276,32 @@ def test_joining_fragments_leaves_the_records_as_they_were():
         merged, tracks = join_fragments(people, {2: 1})
         assert tracks == {1: [1, 2]} and len(merged[1].frames) == 20
     assert len(people[1].frames) == 10 and people[1].last_frame == 9
+
+
+
+
+def test_someone_standing_still_keeps_their_id_while_a_walker_passes_in_front():
+    """Someone stands still; a walker steps out right in front of them (from a doorway behind,
+    say) and walks off. While the two overlap the detector sees one box, the walker's, marked
+    crowded. The still person's track stays where they stand: it does not follow the walker away,
+    and when the two come apart each has their own id."""
+    def run(crowded_known):
+        t = Tracker(min_hits=3, max_gap=25)
+        ids = []
+        for f in range(90):
+            still = _person(0.0, 6.0)
+            walker = _person(0.2 - 0.06 * (f - 40), 5.6)  # from frame 40, walking left
+            apart = f >= 40 and walker[1][0] < -0.5
+            dets = [still] if f < 40 else [walker, still] if apart else [walker]
+            crowded = np.array([40 <= f and not apart] * len(dets))
+            boxes, pos = zip(*dets)
+            keys = t.update(f, np.array(boxes), np.array(pos), 0.6, crowded=crowded if crowded_known else None)
+            ids.append({("still" if p is still else "walker"): t.public_id(k) for p, k in zip(dets, keys)})
+        return ids
+
+    ids = run(crowded_known=True)
+    before, after = ids[35]["still"], ids[-1]
+    assert after["still"] == before  # the one who stood still, where they stand
+    assert after["walker"] not in (before, UNMATCHED)
+    # without the crowd known, the still person's track goes off with the walker (the fault)
+    assert run(crowded_known=False)[-1]["walker"] == before

@@ -486,7 +486,7 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     reliable = np.array([not c.reason or _one_confident_person(c) for c in candidates])
     looks = describe(frame, tight, mask, usable=[not c.reason for c in candidates])  # people standing apart
     keys = tracker.update(index, boxes, positions, gates, reliable=reliable, features=torso_colours(frame, boxes),
-                          looks=looks)
+                          looks=looks, crowded=occluded)
     headings = _headings(tracker, keys, meter, fps)
     sole = meter.sole_under_head(lowest, headings, meter.measure(head, lowest)[0])
     heights, in_range, m_per_px = meter.measure(head, sole)

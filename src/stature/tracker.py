@@ -10,7 +10,9 @@ tell two people apart where they cross). A detection is within reach inside its 
 BOX_MATCH_REACH gates off where its box overlaps the predicted one (far away a pixel of the foot
 row is a lot of ground). A detection without a position (NaN) is matched by box overlap alone. A
 track whose detections stop looking like it (SPLIT_STRIKES usable frames in a row) went on with
-someone else after a crowd: it is split, the rest is a new person.
+someone else after a crowd: it is split, the rest is a new person. A track that has stood in one
+place is held there while its detection is crowded (someone walking past in front or behind:
+the box and the sole are theirs), so it does not go off with the passer-by.
 
 A new track is tentative until it has ``min_hits`` hits, and dies at its first miss while
 tentative (flicker never becomes a person). A confirmed track coasts on its prediction through
@@ -21,6 +23,7 @@ tracks continue which (one person lost in a group or behind something for longer
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,6 +50,9 @@ MAX_JOIN_COST = 2.0  # fragments: the most a join may cost (squared reach, look,
 UNSEEN_LOOK = 0.5  # fragments: the appearance cost of a track never seen apart from others
 EXIT_MARGIN = 0.02  # fragments: a track last seen this close to the image's side (share of its width) ...
 EXIT_GAP = 3  # ... and not picked up again within so many frames left the view: someone coming back is a new person
+STILL_FRAMES = 25  # a track whose last so many positions ...
+STILL_SPREAD = 0.25  # ... lie within this share of its gate of their mean stands still: a crowded
+# detection (someone passing in front or behind) does not move it (it would follow the passer-by)
 COLOURED_TOP = 0.25  # fragments: a torso with this share of coloured pixels is told apart by its histogram
 _INFEASIBLE = 1e6
 
@@ -69,6 +75,15 @@ class Track:
     feature: np.ndarray | None = None  # running mean appearance (e.g. the torso's colour)
     looks: Looks = field(default_factory=Looks)  # colour histograms at its start and end (appearance.py)
     look_strikes: int = 0  # usable frames in a row that look unlike the track's recent ones
+    recent: deque = field(default_factory=lambda: deque(maxlen=STILL_FRAMES))  # its last filtered positions
+
+    @property
+    def still(self) -> bool:
+        """Has it stood in one place over its last STILL_FRAMES positions?"""
+        if len(self.recent) < STILL_FRAMES:
+            return False
+        pts = np.array(self.recent)
+        return bool(np.linalg.norm(pts - pts.mean(axis=0), axis=1).max() <= STILL_SPREAD * self.gate)
 
     @property
     def confirmed(self) -> bool:
@@ -100,7 +115,7 @@ class Tracker:
 
     # ------------------------------------------------------------------ per frame
     def update(self, frame: int, boxes: np.ndarray, positions: np.ndarray, gates, reliable=None,
-               features=None, looks=None) -> np.ndarray:
+               features=None, looks=None, crowded=None) -> np.ndarray:
         """Match this frame's detections; returns the track key of each detection (every
         detection gets one: a matched track or a new tentative one), ``UNMATCHED`` for suppressed
         duplicates. Use :meth:`public_id` to turn keys into reported ids. Detections not
@@ -108,11 +123,14 @@ class Tracker:
         move their track, which keeps to its prediction, and start none. ``features`` (N, k):
         appearance vectors, compared (Euclidean, in units of ``feature_scale``) with each track's
         running mean. ``looks`` (N, appearance.SIZE): descriptors (NaN rows: not usable, e.g.
-        people overlapping) kept per track for joining its fragments (:meth:`fragments`)."""
+        people overlapping) kept per track for joining its fragments (:meth:`fragments`).
+        ``crowded``: detections touching two or more tracks; one matched to a track that stands
+        still (:attr:`Track.still`) keeps that track where it stands."""
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         positions = np.asarray(positions, float).reshape(-1, 2)
         gates = np.broadcast_to(np.asarray(gates, float), (len(boxes),))
         reliable = np.ones(len(boxes), bool) if reliable is None else np.asarray(reliable, bool)
+        crowded = np.zeros(len(boxes), bool) if crowded is None else np.asarray(crowded, bool)
         feats = None if features is None else np.asarray(features, float).reshape(len(boxes), -1)
         keys = np.full(len(boxes), UNMATCHED, dtype=int)
         looks = None if looks is None else np.asarray(looks, float).reshape(len(boxes), -1)
@@ -123,7 +141,9 @@ class Tracker:
             if looks is not None and reliable[c] and self._looks_changed(t, looks[c]):
                 changed.append((t, c))  # someone else now: the track switched people in a crowd
                 continue
-            if reliable[c] and self._same_size(t, boxes[c]) and self._plausible_step(t, frame, positions[c], gates[c], boxes[c]):
+            if crowded[c] and t.still:
+                self._hold(t, frame)  # someone passing: the box and the sole may be theirs
+            elif reliable[c] and self._same_size(t, boxes[c]) and self._plausible_step(t, frame, positions[c], gates[c], boxes[c]):
                 self._correct(t, frame, boxes[c], positions[c], gates[c])
                 if feats is not None:
                     t.feature = feats[c].copy() if t.feature is None else 0.9 * t.feature + 0.1 * feats[c]
@@ -348,6 +368,7 @@ class Tracker:
         t.box = box.copy()
         if np.all(np.isfinite(pos)):
             t.gate = 0.7 * t.gate + 0.3 * float(gate)
+            t.recent.append(t.pos.copy())
         t.last_frame = frame
         t.hits += 1
         t.misses = 0
@@ -397,6 +418,14 @@ class Tracker:
         new.feature = None if feature is None else np.asarray(feature, float).copy()
         new.looks.add(descriptor)
         return new
+
+    def _hold(self, t: Track, frame: int) -> None:
+        """Matched where it stands still, but in a crowd: stay in place, count a hit."""
+        t.vel = np.zeros(2)
+        t.box_vel = np.zeros(4)
+        t.last_frame = frame
+        t.hits += 1
+        t.misses = 0
 
     def _coast_matched(self, t: Track, frame: int) -> None:
         """Matched to a detection that cannot be trusted: stay on the prediction, count a hit."""
