@@ -211,3 +211,24 @@ def test_a_head_cut_by_the_top_edge_is_cut_though_its_box_is_not():
     box = cut.box.copy()
     box[1] = 5  # the detector's box stops below the top row
     assert locate_person(cut.image, mask, bg, box, cut.up).touches_edge
+
+
+def test_feet_cut_off_from_the_legs_and_by_the_frame_bottom_make_the_person_cut():
+    """A walker near the camera, soles below the frame's bottom: the box (a track's prediction)
+    stops at the knees, and the legs break a little below it (rows of dark trousers that MOG2
+    called shadow in fading light). The feet beyond the break run on to the frame's bottom, so
+    the person is cut by it (rendered 1.94 m walker: 1.865 m in 19 frames where they were taken
+    as whole). Feet that end inside the frame do not make the person cut."""
+    from stature.silhouette import SHADOW
+
+    rng = np.random.default_rng(6)
+    for top, cut in ((120.0, True), (80.0, False)):  # soles at 260 (below the 240 rows) or at 220
+        fig = render_figure(top=(80, top), height=140, rng=rng)
+        mask, bg = _mask(fig, rng)
+        brk = int(top + 0.76 * 140)
+        mask[brk:brk + 4][mask[brk:brk + 4] > 0] = SHADOW  # the break, low on the legs
+        box = fig.box.copy()
+        box[3] = top + 0.7 * 140  # the box stops above the break
+        s = locate_person(fig.image, mask, bg, box, fig.up)
+        assert s is not None and s.touches_edge == cut
+        assert s.sole[1] < brk + 1  # the silhouette itself ends at the break either way

@@ -108,7 +108,7 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
         inside = region.warp(np.full((h_img, w_img), 255, np.uint8), nearest=True) > 0
         core_box = _box_in_upright(region, box, CORE_INSET)
         guess = region.warp(unseen.view(np.uint8), nearest=True) > 0 if unseen is not None else None  # (no copy)
-        person = _person_pixels(m, img, bg, core_box, _box_in_upright(region, box), guess)
+        person, candidates = _person_pixels(m, img, bg, core_box, _box_in_upright(region, box), guess)
         if person is None:
             return None
         if not (person[0] & inside[0]).any():
@@ -128,7 +128,8 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
     height_px = float(bottom - top_y)
     near = _near_outside(inside)
     touches = _touches_edge(person, inside, near=near) or _box_at_edge(box, (w_img, h_img)) \
-        or tight[3] >= near_bottom or box[3] >= near_bottom or _head_runs_out(m, near, top_x, top_y, height_px)
+        or tight[3] >= near_bottom or box[3] >= near_bottom or _head_runs_out(m, near, top_x, top_y, height_px) \
+        or _feet_run_out(candidates & ~person, cols, rows[-1], height_px, near)
     width_px = float(cols[-1] - cols[0] + 1)
     upright = height_px / max(width_px, 1.0) >= MIN_ASPECT and _tilt_deg(person[:int(top_y + height_px / 2)]) <= MAX_TILT_DEG
     cx0, cy0, cx1, cy1 = core_box
@@ -195,12 +196,14 @@ def _sharpen_outline(m: np.ndarray, img: np.ndarray, bg: np.ndarray) -> np.ndarr
 
 
 def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, box,
-                   guess: np.ndarray | None = None) -> np.ndarray | None:
+                   guess: np.ndarray | None = None) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The person's pixels (None: none there), and the person-like pixels of the whole region
+    they were chosen from (cleaned foreground, shadow labels above the legs)."""
     fg = cv2.morphologyEx((m == FOREGROUND).astype(np.uint8), cv2.MORPH_OPEN, _THIN_KERNEL).astype(bool)
     shadow = m == SHADOW
     blob = _person_components(fg, core, box)
     if blob is None or not blob.any():
-        return None
+        return None, None
     rows = np.flatnonzero(blob.any(axis=1))
     top, bottom = rows[0], rows[-1]
     upper_limit = int(bottom - UPPER_FRACTION * (bottom - top))
@@ -226,11 +229,40 @@ def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, 
     opened = cv2.morphologyEx(head, cv2.MORPH_OPEN, disk)
     person[:head_end] = opened.astype(bool)
     if not person.any():  # a small speck of a blob: the opening took it all
-        return None
+        return None, None
     if bg is not None:
         person = _cut_ground_shadow(person, img, bg)
     kept = _person_components(person, core, box)
-    return _with_head_above(kept, person, img, bg, box) if kept is not None and bg is not None else kept
+    return (_with_head_above(kept, person, img, bg, box) if kept is not None and bg is not None else kept), person
+
+
+FEET_GAP = 0.05  # person-like pixels this close (of the height) under a silhouette's bottom ...
+FEET_BELOW = 0.15  # ... and reaching on to this far below it may be its feet ...
+FEET_BREAKS = 0.02  # ... across breaks this many rows tall (of the height)
+
+
+def _feet_run_out(others: np.ndarray, cols: np.ndarray, bottom: int, height_px: float,
+                  near: np.ndarray | None) -> bool:
+    """Do person-like pixels left out of the silhouette (``others``) begin just under its bottom
+    row, within its columns, and run on to the frame's edge (``near``: pixels beside outside-the-
+    frame ones)? Then they may be its feet, cut off from the legs by rows that matched the
+    background (dark trousers MOG2 calls shadow in fading light) and cut by the frame: the sole is
+    not known. (A person 375 px tall whose feet were cut by the bottom of a 1280x720 frame, and
+    whose legs broke 37 px above it, read 1.865 m for 1.940 in 19 frames.)"""
+    if near is None:
+        return False
+    gap, reach = int(np.ceil(FEET_GAP * height_px)), int(np.ceil(FEET_BELOW * height_px))
+    breaks = int(np.ceil(FEET_BREAKS * height_px))
+    below = np.zeros_like(others)
+    below[bottom + 1:bottom + 1 + reach, cols[0]:cols[-1] + 1] = True
+    below &= others
+    joined = cv2.dilate(below.astype(np.uint8), np.ones((2 * breaks + 1, 1), np.uint8))  # across the breaks
+    n, labels = cv2.connectedComponents(joined, connectivity=8)
+    for k in range(1, n):
+        piece = (labels == k) & below
+        if piece.any() and np.flatnonzero(piece.any(axis=1))[0] <= bottom + gap and (piece & near).any():
+            return True
+    return False
 
 
 def _person_components(binary: np.ndarray, core, box) -> np.ndarray | None:
