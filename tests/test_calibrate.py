@@ -379,3 +379,23 @@ def test_calibration_keeps_its_roll_and_refuses_a_wild_one():
     bad = cal.to_dict() | {"rule_roll_deg": 80}
     with pytest.raises(UserError, match="rule_roll_deg"):
         Calibration.from_dict(bad)
+
+
+@pytest.mark.slow
+def test_a_short_sweep_keeps_a_camera_that_is_fixed(media, tmp_path):
+    """The marker carried over only 8 % of the frame's height of distance: too little for the
+    function rule (a tenth is needed), but the marker's corners still fix the camera. It is kept,
+    with a warning that says so, and 1.8 m people where the marker went measure within 1 cm."""
+    path, truth, cam = media.scene("tilt10")
+    frames, rows = _frames(path), true_corners(truth)
+    h = cam.image_size[1]
+    low = {i: float((c[2][1] + c[3][1]) / 2) for i, c in rows.items()}
+    bands = [sorted(i for i, y in low.items() if y0 <= y <= y0 + 0.08 * h) for y0 in low.values()]
+    band = max(bands, key=len)  # the 8 % of the frame the marker spent most frames in
+    assert len(band) >= 15
+    cal = calibrate_video(str(media.frames_video("short-sweep", [frames[i] for i in band])), MarkerSpec(SIZE_M, MARGIN_M))
+    assert cal.camera is not None
+    assert any("covers only" in w and "fixed well enough" in w for w in cal.camera_report["warnings"])
+    d = [r["ground_distance_m"] for r in truth["frames"] if r["frame"] in set(band)]
+    err = person_height_errors(cam, cal.camera, min(d), max(d))
+    assert len(err) > 20 and np.abs(err).max() < 0.01, np.abs(err).max()

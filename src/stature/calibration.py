@@ -389,11 +389,18 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
     d = np.array([o["ground_distance_px"] for o in observations])
     cf = np.array([o["cf"] for o in observations])
     span = float(d.max() - d.min())
-    if span < MIN_DISTANCE_SPAN_FRAC * h:
-        raise UserError(f"the marker covers only {span:.1f} px of distance from the frame's bottom (need "
-                        f"{MIN_DISTANCE_SPAN_FRAC * h:.1f} px, a tenth of the frame): carry it from near the "
-                        "camera to the far end of the area where people will walk")
-    rules = fit_all_rules(d, cf, size_m=marker.size_m)
+    short = span < MIN_DISTANCE_SPAN_FRAC * h
+    short_sweep = (f"the marker covers only {span:.1f} px of distance from the frame's bottom (the function rule "
+                   f"needs {MIN_DISTANCE_SPAN_FRAC * h:.1f} px, a tenth of the frame)")
+    film = "carry it from near the camera to the far end of the area where people will walk"
+    if short and not solve_camera:
+        raise UserError(f"{short_sweep}: {film}")
+    try:
+        rules = fit_all_rules(d, cf, size_m=marker.size_m)
+    except (ValueError, np.linalg.LinAlgError):
+        if not short:
+            raise
+        raise UserError(f"{short_sweep}: {film}") from None  # (a marker that never moved)
     chosen = rule or choose_rule(rules)
     camera, report = None, {}
     if solve_camera:
@@ -410,6 +417,15 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
                     o["reprojection_rms_px"] = frame_rms[k]
             report["frames_adjusted"] = [observations[k]["frame"] for k in report["frames_adjusted"]]
             report["frames_rejected"] = [observations[k]["frame"] for k in report["frames_rejected"]]
+    if short:  # the rule cannot be trusted beyond the strip; the camera may still be fixed
+        sigma = None if camera is None else short_sweep_sigma(camera, report, observations, marker)
+        if sigma is None or not sigma <= SHORT_SWEEP_MAX_SIGMA_M:
+            fixed = "the camera is not solved" if sigma is None else \
+                f"heights would be uncertain by ±{100 * sigma:.1f} cm (1 sigma) from the calibration alone"
+            raise UserError(f"{short_sweep}, and {fixed}: {film}")
+        report.setdefault("warnings", []).append(
+            f"{short_sweep}: the rule holds only within that strip; the camera is fixed well enough (heights "
+            f"±{100 * sigma:.1f} cm, 1 sigma, from the calibration where the marker went): {film} for more")
     unrefined = sum(not o["refined"] for o in observations)
     if unrefined:
         report.setdefault("warnings", []).append(
@@ -430,6 +446,33 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
         observations=observations, rules=rules, chosen_rule=chosen,
         valid_range_px=(float(d.min()), float(d.max())), rule_roll_deg=roll, camera=camera, camera_report=report,
     )
+
+
+SHORT_SWEEP_MAX_SIGMA_M = 0.01  # a short sweep is kept where a 1.75 m person's height is this sure from the camera
+# (rendered: a 47.7 px sweep of a 640x480 view, +-0.2 cm by this, gave 1.971 m for 1.965 m, interval covering)
+
+
+def short_sweep_sigma(camera, report: dict, observations: list[dict], marker: MarkerSpec,
+                      height_m: float = 1.75) -> float | None:
+    """The largest 1-sigma, from the camera's parameter covariance alone, of the height of a
+    ``height_m`` person standing where the marker stood in each frame (None: no covariance, or
+    one that does not hold)."""
+    from .bundle import height_sigma
+
+    if not report or report.get("covariance") is None:
+        return None
+    c = np.array([o["corners"] for o in observations], float)
+    bottom = (c[:, 2] + c[:, 3]) / 2  # the lower edge's middle: ``margin`` above the ground
+    lower = 0.0 if marker.on_floor else marker.margin_m
+    try:
+        feet = camera.ground_points(bottom, z=lower)
+        feet[:, 2] = 0.0
+        sole = camera.project(feet)
+        head = camera.project(feet + np.array([0.0, 0.0, height_m]))
+        sigma = height_sigma(camera, report, head, sole)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    return float(sigma.max()) if len(sigma) and np.all(np.isfinite(sigma)) and sigma.max() > 0 else None
 
 
 def parse_intrinsics(intrinsics):
