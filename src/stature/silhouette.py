@@ -108,7 +108,7 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
         inside = region.warp(np.full((h_img, w_img), 255, np.uint8), nearest=True) > 0
         core_box = _box_in_upright(region, box, CORE_INSET)
         guess = region.warp(unseen.view(np.uint8), nearest=True) > 0 if unseen is not None else None  # (no copy)
-        person, candidates = _person_pixels(m, img, bg, core_box, _box_in_upright(region, box), guess)
+        person, person_like = _person_pixels(m, img, bg, core_box, _box_in_upright(region, box), guess)
         if person is None:
             return None
         if not (person[0] & inside[0]).any():
@@ -129,7 +129,7 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
     near = _near_outside(inside)
     touches = _touches_edge(person, inside, near=near) or _box_at_edge(box, (w_img, h_img)) \
         or tight[3] >= near_bottom or box[3] >= near_bottom or _head_runs_out(m, near, top_x, top_y, height_px) \
-        or _feet_run_out(candidates & ~person, cols, rows[-1], height_px, near)
+        or _feet_run_out(person_like, person, cols, rows[-1], height_px, near)
     width_px = float(cols[-1] - cols[0] + 1)
     upright = height_px / max(width_px, 1.0) >= MIN_ASPECT and _tilt_deg(person[:int(top_y + height_px / 2)]) <= MAX_TILT_DEG
     cx0, cy0, cx1, cy1 = core_box
@@ -241,11 +241,11 @@ FEET_BELOW = 0.15  # ... and reaching on to this far below it may be its feet ..
 FEET_BREAKS = 0.02  # ... across breaks this many rows tall (of the height)
 
 
-def _feet_run_out(others: np.ndarray, cols: np.ndarray, bottom: int, height_px: float,
+def _feet_run_out(person_like: np.ndarray, person: np.ndarray, cols: np.ndarray, bottom: int, height_px: float,
                   near: np.ndarray | None) -> bool:
-    """Do person-like pixels left out of the silhouette (``others``) begin just under its bottom
-    row, within its columns, and run on to the frame's edge (``near``: pixels beside outside-the-
-    frame ones)? Then they may be its feet, cut off from the legs by rows that matched the
+    """Do person-like pixels left out of the silhouette (``person_like`` less ``person``) begin
+    just under its bottom row, within its columns, and run on to the frame's edge (``near``:
+    pixels beside outside-the-frame ones)? Then they may be its feet, cut off from the legs by rows that matched the
     background (dark trousers MOG2 calls shadow in fading light) and cut by the frame: the sole is
     not known. (A person 375 px tall whose feet were cut by the bottom of a 1280x720 frame, and
     whose legs broke 37 px above it, read 1.865 m for 1.940 in 19 frames.)"""
@@ -253,9 +253,9 @@ def _feet_run_out(others: np.ndarray, cols: np.ndarray, bottom: int, height_px: 
         return False
     gap, reach = int(np.ceil(FEET_GAP * height_px)), int(np.ceil(FEET_BELOW * height_px))
     breaks = int(np.ceil(FEET_BREAKS * height_px))
-    below = np.zeros_like(others)
+    below = np.zeros_like(person)
     below[bottom + 1:bottom + 1 + reach, cols[0]:cols[-1] + 1] = True
-    below &= others
+    below &= person_like & ~person
     joined = cv2.dilate(below.astype(np.uint8), np.ones((2 * breaks + 1, 1), np.uint8))  # across the breaks
     n, labels = cv2.connectedComponents(joined, connectivity=8)
     for k in range(1, n):
