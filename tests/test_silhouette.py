@@ -232,3 +232,33 @@ def test_feet_cut_off_from_the_legs_and_by_the_frame_bottom_make_the_person_cut(
         s = locate_person(fig.image, mask, bg, box, fig.up)
         assert s is not None and s.touches_edge == cut
         assert s.sole[1] < brk + 1  # the silhouette itself ends at the break either way
+
+
+
+@pytest.mark.parametrize("shadow", [0.0, 0.4])
+def test_ankles_of_the_grounds_grey_are_not_cut_off_as_shadow(shadow):
+    """Grey trousers over grey ground look like the ground under a cast shadow (the same hue,
+    darker), though MOG2 called them foreground. The cut for cast shadows under the feet took the
+    ankles and so severed the shoes from the legs; with the box ending above the shoes they were
+    then dropped and the sole read at the ankles (a still woman on grey pavers: 32 px high,
+    +9.2 cm). The ankles stay, and a cast shadow around the soles that passed as foreground is
+    still cut."""
+    from stature.silhouette import FOREGROUND, SHADOW
+
+    rng = np.random.default_rng(7)
+    bg = np.full((240, 160, 3), 160, np.uint8)
+    fig = render_figure(top=(80.3, 20.4), height=200, background=bg, colours={"legs": (116, 110, 104)},
+                        shadow=shadow, rng=rng)  # (tall enough: silhouette.FEET_REJOIN_MIN_PX)
+    mask, model_bg = _mask(fig, rng)
+    x0, _, x1, y1 = fig.box.astype(int)
+    legs = mask[int(fig.head[1] + 0.5 * 200):int(fig.head[1] + 0.955 * 200), x0:x1 + 1]
+    assert (legs == SHADOW).mean() > 0.3  # MOG2 calls them shadow here: in the scene it did not
+    legs[legs == SHADOW] = FOREGROUND
+    ground = mask[y1 - 3:y1 + 4, x0 - 12:x1 + 13]
+    ground[ground == SHADOW] = FOREGROUND  # the cast shadow passes as foreground too
+    box = fig.box.copy()
+    box[3] = fig.head[1] + 0.93 * 200  # the detector's box ends above the shoes
+    s = locate_person(fig.image, mask, model_bg, box, fig.up)
+    assert s is not None and not s.touches_edge
+    head, sole = _errors(fig, s)
+    assert abs(head) < 0.5 and abs(sole) < 0.5

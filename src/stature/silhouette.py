@@ -230,10 +230,15 @@ def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, 
     person[:head_end] = opened.astype(bool)
     if not person.any():  # a small speck of a blob: the opening took it all
         return None, None
-    if bg is not None:
-        person = _cut_ground_shadow(person, img, bg)
-    kept = _person_components(person, core, box)
-    return (_with_head_above(kept, person, img, bg, box) if kept is not None and bg is not None else kept), person
+    if bg is None:
+        return _person_components(person, core, box), person
+    cut = _cut_ground_shadow(person, img, bg)
+    kept = _person_components(cut, core, box)
+    if kept is None:
+        return None, cut
+    if cut is not person:
+        kept, cut = _with_feet_rejoined(kept, cut, person, core, box)
+    return _with_head_above(kept, cut, img, bg, box), cut
 
 
 FEET_GAP = 0.05  # person-like pixels this close (of the height) under a silhouette's bottom ...
@@ -335,12 +340,7 @@ def _cut_ground_shadow(person: np.ndarray, img: np.ndarray, bg: np.ndarray) -> n
     """Remove a cast shadow on the ground that passed as foreground: below the ankles, pixels
     that are darkened background (same chromaticity) are ground, unless that leaves nothing
     (shoes of the ground's own colour)."""
-    rows = np.flatnonzero(person.any(axis=1))
-    top, bottom = rows[0], rows[-1]
-    start = int(bottom - FEET_FRACTION * (bottom - top + 1))
-    # only the zone's bounding box (and a margin for the opening below) can change: work there
-    cols = np.flatnonzero(person[start:bottom + 1].any(axis=0))
-    r1, c0, c1 = min(len(person), bottom + 3), max(0, cols[0] - 2), min(person.shape[1], cols[-1] + 3)
+    start, r1, c0, c1 = _feet_zone(person)
     zone = person[start:r1, c0:c1]
     dark = shadow_like(img[start:r1, c0:c1], bg[start:r1, c0:c1], darkest=GROUND_SHADOW_DARKEST)
     # ... and what the cut leaves in single pixels or one-pixel rows is noise within the shadow
@@ -349,6 +349,73 @@ def _cut_ground_shadow(person: np.ndarray, img: np.ndarray, bg: np.ndarray) -> n
         return person
     out = person.copy()
     out[start:r1, c0:c1] = kept
+    return out
+
+
+def _feet_zone(person: np.ndarray) -> tuple[int, int, int, int]:
+    """Rows ``start:r1`` and columns ``c0:c1`` of the person's feet zone (FEET_FRACTION of their
+    height, and a margin for an opening): the only part :func:`_cut_ground_shadow` may change."""
+    rows = np.flatnonzero(person.any(axis=1))
+    top, bottom = rows[0], rows[-1]
+    start = int(bottom - FEET_FRACTION * (bottom - top + 1))
+    cols = np.flatnonzero(person[start:bottom + 1].any(axis=0))
+    return start, min(len(person), bottom + 3), max(0, cols[0] - 2), min(person.shape[1], cols[-1] + 3)
+
+
+def _with_feet_rejoined(kept: np.ndarray, cut: np.ndarray, person: np.ndarray, core, box) -> tuple:
+    """The person's pixels (``kept``, chosen from ``cut``) and ``cut`` itself, with the feet back
+    where the shadow cut severed them from the legs and they were then dropped (see
+    :func:`_rejoin_feet`). Feet kept on their own (a piece within the detector box) stay as they are,
+    and so do the feet of people under FEET_REJOIN_MIN_PX tall."""
+    rows = np.flatnonzero(kept.any(axis=1))
+    if rows[-1] - rows[0] < FEET_REJOIN_MIN_PX or rows[-1] >= np.flatnonzero(cut.any(axis=1))[-1] - 1:
+        return kept, cut  # small, or nothing below the person's pixels was dropped
+    rejoined = _rejoin_feet(cut, person)
+    if rejoined is cut:
+        return kept, cut
+    again = _person_components(rejoined, core, box)
+    if again is None or np.flatnonzero(again.any(axis=1))[-1] <= np.flatnonzero(kept.any(axis=1))[-1]:
+        return kept, cut
+    return again, rejoined
+
+
+FEET_SEVERED = 0.2  # a piece of the feet zone cut off the legs, of this share of what the cut kept there ...
+# ... on people at least this tall: on smaller ones the feet zone is a few rows, where feet and what
+# the cut leaves of a shadow look alike (rendered CCTV walkers 50-110 px tall: a merged track got
+# a height, 2.085 m for 1.594, and a 1.55 m walker read -5.8 cm where she read -2.3)
+FEET_REJOIN_MIN_PX = 150
+
+
+def _rejoin_feet(cut: np.ndarray, person: np.ndarray) -> np.ndarray:
+    """Where the shadow cut severed the feet from the legs (``cut``: ``person`` less the shadow-like
+    pixels of its feet zone, :func:`_feet_zone`), the cut pixels between them in the columns of both
+    go back: those were ankles of the ground's hue (grey trousers over grey pavers), not a shadow,
+    which lies on the ground around the soles. (A still woman's feet were cut off with her ankles
+    and dropped: the sole read 32 px high, +9.2 cm.)"""
+    start, r1, c0, c1 = _feet_zone(person)
+    top = max(0, start - 1)  # the row above the zone: the body
+    sub_cut, sub_person = cut[top:r1, c0:c1], person[top:r1, c0:c1]
+    n, labels = cv2.connectedComponents(cv2.dilate(sub_cut.astype(np.uint8), _OPEN_KERNEL), connectivity=8)
+    if n <= 2:
+        return cut
+    attached = set(np.unique(labels[0][sub_cut[0]]).tolist())
+    _, before = cv2.connectedComponents(cv2.dilate(sub_person.astype(np.uint8), _OPEN_KERNEL), connectivity=8)
+    body_before = set(np.unique(before[0][sub_person[0]]).tolist())
+    zone_kept = int(sub_cut[1:].sum())
+    out = cut
+    for k in range(1, n):
+        if k in attached:
+            continue
+        piece = (labels == k) & sub_cut
+        area = int(piece.sum())
+        if area < FEET_SEVERED * zone_kept or not body_before & set(np.unique(before[piece]).tolist()):
+            continue
+        # the piece's columns under the body: what was cut there above the piece goes back
+        for j in np.flatnonzero(piece.any(axis=0) & sub_cut[0]):
+            first = int(np.argmax(piece[:, j]))
+            if out is cut:
+                out = cut.copy()
+            out[top:top + first, c0 + j] |= person[top:top + first, c0 + j]
     return out
 
 
