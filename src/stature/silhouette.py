@@ -374,7 +374,7 @@ def _with_feet_rejoined(kept: np.ndarray, cut: np.ndarray, person: np.ndarray, c
     if rejoined is cut:
         return kept, cut
     again = _person_components(rejoined, core, box)
-    if again is None or np.flatnonzero(again.any(axis=1))[-1] <= np.flatnonzero(kept.any(axis=1))[-1]:
+    if again is None or np.flatnonzero(again.any(axis=1))[-1] <= rows[-1]:
         return kept, cut
     return again, rejoined
 
