@@ -404,22 +404,23 @@ def test_frames_that_disagree_by_decimetres_give_no_height():
 
 def test_a_height_taller_than_people_are_gives_none():
     """Two people one behind the other, merged into one tall silhouette in every frame, read 2.56 m
-    consistently (CCTV stand-in, seed 2): no height, the reading kept; a tall man of 2.10 m is
-    measured."""
+    consistently (CCTV stand-in, seed 2), and a pair one step apart 2.12 m (fresh rendered seed 61):
+    no height, the reading kept; a tall man of 2.05 m is measured."""
     from stature.result import MAX_STANDING_M, summarise_people
 
     rng = np.random.default_rng(5)
     records = {}
-    for pid, height in ((1, 2.10), (2, 2.56)):
+    for pid, height in ((1, 2.05), (2, 2.56), (3, 2.121)):
         rec = PersonRecord(seen=30, max_score=0.9, first_frame=0, last_frame=29)
         for f, h in enumerate(height + 0.01 * rng.standard_normal(30)):
             for name, v in (("frames", f), ("heights", h), ("m_per_px", 0.02), ("calibration_sigma", 0.005),
                             ("speeds", 0.0), ("ground_m", 10.0), ("dh_per_m", 0.0), ("along", 0.0)):
                 getattr(rec, name).append(v)
         records[pid] = rec
-    out = {p["id"]: p for p in summarise_people(records, {1: [1], 2: [2]}, fps=10.0, min_seen=5, min_used=5)}
-    assert abs(out[1]["height_m"] - 2.10) < 0.01
+    out = {p["id"]: p for p in summarise_people(records, {1: [1], 2: [2], 3: [3]}, fps=10.0, min_seen=5, min_used=5)}
+    assert abs(out[1]["height_m"] - 2.05) < 0.01
     assert out[2]["height_m"] is None and out[2]["implausible_m"] == pytest.approx(2.56, abs=0.02)
+    assert out[3]["height_m"] is None and out[3]["implausible_m"] == pytest.approx(2.121, abs=0.02)
     assert out[2]["implausible_m"] > MAX_STANDING_M
 
 

@@ -242,12 +242,14 @@ def is_phantom(record: PersonRecord, min_seen: int, min_score: float) -> bool:
     return record.seen < min_seen or record.max_score < min_score
 
 
-# A standing height over this is no person's (one in millions is taller): it is the pixels of
-# people one behind the other, merged into one tall silhouette throughout (the CCTV stand-in drawn
-# with seed 2: 2.32 and 2.56 m, +-0.03 m, for people of 1.59 and 1.75 m; the 2.56 m ran from the
-# head of a walker behind two others to their soles). No height; the reading is kept as
-# ``implausible_m``.
-MAX_STANDING_M = 2.25
+# A standing height over this is hardly any person's (about one man in 10,000 among the tallest
+# nations, fewer elsewhere): it is the pixels of people one behind the other, merged into one tall
+# silhouette throughout (the CCTV stand-in drawn with seed 2: 2.32 and 2.56 m, +-0.03 m, for people
+# of 1.59 and 1.75 m; the 2.56 m ran from the head of a walker behind two others to their soles;
+# fresh rendered seed 61: 2.121 m from the soles of a 1.683 m walker and the head of a 1.843 m one
+# a step behind, in 51 frames that agreed, read as one person by the detector). No height; the
+# reading is kept as ``implausible_m``.
+MAX_STANDING_M = 2.10
 MAX_SIGMA_M = 0.15  # a height this uncertain (1 sigma) is none: its frames disagree by decimetres
 # (vtest.avi re-encoded at 7 fps: a merged pair read 2.43 +- 0.47 m from 2 frames at 1.7 m and 7 at
 # 2.2-2.6 m; every other person there, and on vtest at 10 fps, 0.02-0.08 m)
