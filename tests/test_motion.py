@@ -266,3 +266,68 @@ def test_samples_taken_in_fading_light_are_brought_to_one_light():
     assert np.array_equal(even[3], frames[3])  # the reference: the middle sample
     assert noise_variance(even, np.median(np.stack(even), axis=0)) < 0.05 * raw
     assert np.abs(even[0].astype(int) - even[-1].astype(int)).mean() < 2.5
+
+
+def _sway_outline(shape, cx=100.0, cy=44.0, r=12.0, value=20.0):
+    """What a swaying still person's head and shoulders leave in the samples' median deviation:
+    their outline (a ring for the head, lines down from the shoulders), nothing inside."""
+    yy, xx = np.mgrid[0:shape[0], 0:shape[1]]
+    sway = np.zeros(shape, np.float32)
+    sway[np.abs(np.hypot(xx - cx, yy - cy) - r) < 0.75] = value
+    sway[62:140, int(cx) - 19] = sway[62:140, int(cx) + 19] = value
+    sway[56:62, int(cx) - 5] = sway[56:62, int(cx) + 5] = value
+    return sway
+
+
+def test_the_top_of_a_still_head_that_grabcut_left_out_comes_back_from_its_sway():
+    """Grey hair against a wall of its colours: GrabCut cuts the face, chest and legs of a person
+    who never moves, and leaves the hair to the scene (rendered still people then read -7 to -18
+    cm). The outline their sway draws over the samples puts the top of the head back, to the
+    outline's top; a picture without sway changes nothing."""
+    from stature.motion import _head_by_sway
+
+    shape = (260, 200)
+    never_seen = np.zeros(shape, bool)
+    never_seen[20:240, 70:130] = True
+    cut = np.zeros(shape, np.uint8)
+    yy, xx = np.mgrid[0:shape[0], 0:shape[1]]
+    cut[(np.hypot(xx - 100, yy - 44) <= 11.5) & (yy >= 44)] = 1  # the face, from 44 down
+    cut[56:62, 96:105] = cut[62:140, 82:119] = 1
+    cut[140:234, 86:98] = cut[140:234, 102:114] = 1  # the legs, down to the soles
+    box = np.array([80.0, 38, 120, 236])  # its top 6 px under the head's (32)
+    out = _head_by_sway(cut, _sway_outline(shape), never_seen, box)
+    rows = np.flatnonzero(out.any(axis=1))
+    assert rows[0] == 32  # the outline's top
+    assert out[38, 90:111].all() and not out[38, :87].any() and not out[38, 113:].any()  # within the head's sides
+    assert (out[44:] == cut[44:]).all()
+    assert (_head_by_sway(cut, np.zeros(shape, np.float32), never_seen, box) == cut).all()
+    # a cut-out that lost the legs as well (khaki trousers on brown pavers, CCTV stand-in): with
+    # its head put back the person read 1.29 m for 1.82 (the sole at the thighs), and so it is left
+    # as it is (and the person is not measured from it)
+    no_legs = cut.copy()
+    no_legs[140:] = 0
+    assert (_head_by_sway(no_legs, _sway_outline(shape), never_seen, box) == no_legs).all()
+
+
+def test_a_still_cut_out_that_ran_above_the_head_is_cut_back_to_its_sway():
+    """GrabCut's cut-out of a still person can run above the head into a dark window there; its
+    painted fill then differed from the scene and the head top was read in the window (+11 cm).
+    Above the outline that the person's sway draws, and beside the head in the head's rows, the
+    cut-out is taken off; the head and the body stay."""
+    from stature.motion import _head_by_sway
+
+    shape = (260, 200)
+    never_seen = np.zeros(shape, bool)
+    never_seen[10:240, 60:140] = True
+    yy, xx = np.mgrid[0:shape[0], 0:shape[1]]
+    head = (np.hypot(xx - 100, yy - 44) <= 12) & (yy <= 56)
+    cut = np.zeros(shape, np.uint8)
+    cut[head] = 1
+    cut[56:62, 96:105] = cut[62:140, 82:119] = 1
+    cut[14:50, 66:96] = 1  # the window beside and above the head
+    box = np.array([80.0, 38, 120, 236])
+    out = _head_by_sway(cut, _sway_outline(shape), never_seen, box)
+    assert np.flatnonzero(out.any(axis=1))[0] == 31  # a pixel above the outline's top (32) at most
+    assert out[head & (yy >= 31)].all()  # the head kept
+    assert not out[31:40, 66:84].any()  # the window beside it given back
+    assert (out[60:] == cut[60:]).all()

@@ -317,8 +317,9 @@ def background_and_unseen(frames: Iterable[np.ndarray], people_boxes: Iterable[n
     ``people_boxes`` (one (N, 4) array per frame, e.g. from the person detector) are left out of
     the median, enlarged by ``pad`` of their size, so that a person who lingers in a place for
     most of the samples does not stay in the background. Where a person stood in every sample, they
-    are painted out (:func:`remove_still_people`). Works on bands of ``band_rows`` rows at a time
-    (per-pixel medians: the same result with a fraction of the memory)."""
+    are painted out (:func:`remove_still_people`), their heads checked against the outline that
+    their sway draws over the samples (:func:`_head_by_sway`). Works on bands of ``band_rows`` rows
+    at a time (per-pixel medians: the same result with a fraction of the memory)."""
     frames = [np.asarray(f) for f in frames]
     if len(frames) == 0:
         raise ValueError("bootstrap_background needs at least one frame")
@@ -327,6 +328,7 @@ def background_and_unseen(frames: Iterable[np.ndarray], people_boxes: Iterable[n
         _clip_boxes(enlarge_boxes(np.asarray(boxes, float).reshape(-1, 4), pad), frames[0].shape) for boxes in people_boxes]
     out = np.empty(frames[0].shape, np.uint8)
     never_seen = np.zeros(frames[0].shape[:2], bool)
+    sway = np.zeros(frames[0].shape[:2], np.float32)  # where never seen: how much the samples vary there
     for r0 in range(0, out.shape[0], band_rows):
         r1 = min(out.shape[0], r0 + band_rows)
         stack = np.stack([f[r0:r1] for f in frames]).astype(np.float32)
@@ -341,16 +343,25 @@ def background_and_unseen(frames: Iterable[np.ndarray], people_boxes: Iterable[n
         med = _nan_median0(stack)
         never_seen[r0:r1] = np.isnan(med).any(axis=2)
         out[r0:r1] = np.clip(np.where(np.isnan(med), plain, med) + 0.5, 0, 255).astype(np.uint8)
+        if len(frames) >= 5 and never_seen[r0:r1].any():
+            cols = np.flatnonzero(never_seen[r0:r1].any(axis=0))
+            c0, c1 = cols[0], cols[-1] + 1
+            part = np.stack([f[r0:r1, c0:c1] for f in frames]).astype(np.float32)
+            dev = np.abs(part - plain[None, :, c0:c1]).mean(axis=3)
+            sway[r0:r1, c0:c1] = np.median(dev, axis=0)  # robust to passers-by in under half the samples
     if never_seen.any():
         boxes = np.asarray(people_boxes[-1], float).reshape(-1, 4)
-        out = remove_still_people(out, boxes, never_seen)
+        out = remove_still_people(out, boxes, never_seen, sway if len(frames) >= 5 else None)
     return out, never_seen
 
 
-def remove_still_people(background: np.ndarray, boxes: np.ndarray, never_seen: np.ndarray) -> np.ndarray:
+def remove_still_people(background: np.ndarray, boxes: np.ndarray, never_seen: np.ndarray,
+                        sway: np.ndarray | None = None) -> np.ndarray:
     """Paint out the people who never moved during the bootstrap (their place was never seen
-    empty): each one is cut out of the background by GrabCut inside their box, and the hole is
-    inpainted from the scene around it. Pixels of their box that were seen empty are kept. Then
+    empty): each one is cut out of the background by GrabCut inside their box, its head matched to
+    the outline their sway draws where ``sway`` (the samples' median deviation from their median)
+    is given (:func:`_head_by_sway`), and the hole is inpainted from the scene around it. Pixels of
+    their box that were seen empty are kept. Then
     the legs of a box that stopped at the knees (:func:`legs_below_box`) are painted out too, and
     added to ``never_seen`` (changed in place)."""
     out = background.copy()
@@ -368,6 +379,9 @@ def remove_still_people(background: np.ndarray, boxes: np.ndarray, never_seen: n
         gc = _grabcut_seeds(roi.shape[:2], np.array([x0 - rx0, y0 - ry0, x1 - rx0, y1 - ry0]))
         cv2.grabCut(roi, gc, None, np.zeros((1, 65)), np.zeros((1, 65)), 4, cv2.GC_INIT_WITH_MASK)
         person = ((gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)).astype(np.uint8)
+        if sway is not None:
+            person = _head_by_sway(person, sway[ry0:ry1, rx0:rx1], never_seen[ry0:ry1, rx0:rx1],
+                                   np.array([x0 - rx0, y0 - ry0, x1 - rx0, y1 - ry0]))
         hole = (cv2.dilate(person, np.ones((5, 5), np.uint8)) & never_seen[ry0:ry1, rx0:rx1]).astype(bool)
         out[ry0:ry1, rx0:rx1] = fill_rows(roi, hole)
         person_full = np.zeros((h, w), bool)
@@ -382,6 +396,92 @@ def remove_still_people(background: np.ndarray, boxes: np.ndarray, never_seen: n
             out[region] = fill_rows(out[region], hole)
             never_seen[region] |= hole
     return out
+
+
+SWAY_MIN = 4.0  # grey levels of median deviation over the samples that is a person's outline moving ...
+SWAY_NOISE = 4.0  # ... and this many times that of the pixels around that were seen empty
+SWAY_SPECK = 3  # pixels: smaller pieces of such pixels are noise
+SWAY_ZONE = (0.12, 0.35)  # where the head's outline is looked for: from this much (of the box's height) above the box's top to this much below
+SWAY_LEGS = 0.1  # a cut-out whose head is put back reaches this close (of the box's height) to the box's bottom
+SWAY_OVERSHOOT = 0.04  # a cut-out reaching this much (of the box's height) above the outline's top ran off the head (less may be
+# the crown, whose outline flickers least: a sideways sway hardly moves it; cut back from 2.5 % a grey crown stayed in the scene, -2.6 -> -4.0 cm)
+SWAY_HEAD = 0.1  # the head's rows under the outline's top (of the box's height): a cut-out that ran off the head kept within its outline there ...
+SWAY_HEAD_WIDTH = 0.05  # ... where the outline has both sides of the head this far apart half way down
+SWAY_MARGIN = 0.02  # ... grown by this much (of the box's height, at least 2 px)
+
+
+def _head_by_sway(person: np.ndarray, sway: np.ndarray, never_seen: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """The cut-out of a still person (``person``, uint8 0/1, GrabCut's) with its head made to
+    match the outline that the person's sway draws: a person who never walks still sways (a
+    centimetre or two: balance, breathing), so the outline of their head flickers over the samples
+    while the scene behind does not (``sway``: the median deviation of the samples from their
+    median, grey levels; pixels over SWAY_MIN and SWAY_NOISE times the median of those seen empty
+    around vary, in pieces of at least SWAY_SPECK pixels).
+
+    - Where the cut-out stops below the highest of those pixels that are joined to it (grey hair
+      cut off the head because the wall behind has its colours: it stayed in the painted background
+      and the head top was read at the forehead or the chin; rendered still people -7 to -18 cm),
+      each row above it is filled between its outermost such pixels: only on a cut-out that has
+      the legs (down to SWAY_LEGS of the box's height above its bottom). One that lost them too
+      is no person's cut-out to mend: the CCTV stand-in's still man whose khaki trousers GrabCut
+      left to the pavers read 1.29 m for 1.82 with his head put back, and was not measured without.
+    - Where the cut-out runs on SWAY_OVERSHOOT above the highest varying pixel of the head's zone
+      (into a window above the head, whose painted fill then differed from the scene: +11 cm),
+      and those pixels are the outline of a head (:func:`_outline_of_a_head`), the rows above the
+      pixel above them are taken off, and in the head's rows (SWAY_HEAD) what lies outside the
+      head's outline.
+    Without varying pixels in the zone the cut-out is kept as it is."""
+    x0, y0, x1, y1 = box
+    bw, bh = x1 - x0, y1 - y0
+    h, w = person.shape
+    seen = ~never_seen
+    floor = float(np.median(sway[seen])) if seen.sum() >= 50 else 0.0
+    zy0, zy1 = int(max(0, y0 - SWAY_ZONE[0] * bh)), int(min(h, y0 + SWAY_ZONE[1] * bh))
+    zx0, zx1 = int(max(0, x0 - 0.05 * bw)), int(min(w, x1 + 0.05 * bw))
+    moving = np.zeros(person.shape, np.uint8)
+    moving[zy0:zy1, zx0:zx1] = (sway[zy0:zy1, zx0:zx1] > max(SWAY_MIN, SWAY_NOISE * floor)) & never_seen[zy0:zy1, zx0:zx1]
+    n, pieces, stats, _ = cv2.connectedComponentsWithStats(moving, connectivity=8)
+    moving = np.isin(pieces, np.flatnonzero(stats[:, cv2.CC_STAT_AREA] >= SWAY_SPECK)[1:]) if n > 1 else moving > 0
+    cut_rows = np.flatnonzero(person[zy0:zy1, zx0:zx1].any(axis=1))
+    if not moving.any() or not len(cut_rows):
+        return person
+    top = int(np.flatnonzero(moving.any(axis=1))[0])
+    cut_top = zy0 + int(cut_rows[0])
+    out = person.copy()
+    legs = person[int(max(0, y1 - SWAY_LEGS * bh)):int(min(h, y1 + 1))].any()
+    if cut_top > top + 1 and legs:  # the top of the head left out (of a cut-out that has the legs)?
+        n, pieces = cv2.connectedComponents((moving | (person > 0)).astype(np.uint8), connectivity=8)
+        joined = moving & np.isin(pieces, np.setdiff1d(np.unique(pieces[person > 0]), [0]))
+        for r in np.flatnonzero(joined[:cut_top].any(axis=1)):
+            c = np.flatnonzero(joined[r])
+            out[r, c[0]:c[-1] + 1] = 1
+    elif cut_top < top - SWAY_OVERSHOOT * bh and _outline_of_a_head(moving, top, box):  # the scene above the head taken with it
+        out[:top - 1] = 0
+        head_end = int(top + SWAY_HEAD * bh)
+        head = np.zeros_like(moving)
+        head[top:head_end] = moving[top:head_end]
+        hull = np.zeros_like(out)
+        cv2.fillConvexPoly(hull, cv2.convexHull(np.argwhere(head)[:, ::-1].astype(np.int32)), 1)
+        margin = max(2, int(round(SWAY_MARGIN * bh)))
+        out[:head_end] &= cv2.dilate(hull, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8))[:head_end]
+    return out
+
+
+def _outline_of_a_head(moving: np.ndarray, top: int, box: np.ndarray) -> bool:
+    """Is the top of these varying pixels a head's outline: its highest pixels in the middle half
+    of the box, and both sides of the head (SWAY_HEAD_WIDTH of the box's height apart, around
+    them) half way down the head? (Over a short bootstrap only the arms may sway: their top is
+    the shoulders', and cutting back to it took the head off: -2.6 -> -4.0 cm.)"""
+    x0, y0, x1, y1 = box
+    bw, bh = x1 - x0, y1 - y0
+    xs = np.flatnonzero(moving[top])
+    mid = float(np.mean(xs))
+    if not x0 + 0.25 * bw <= mid <= x1 - 0.25 * bw:
+        return False
+    cols = np.flatnonzero(moving[min(moving.shape[0] - 1, int(top + SWAY_HEAD * bh / 2))])
+    left, right = cols[cols < mid], cols[cols > mid]
+    return bool(len(left) and len(right) and right.max() - left.min() >= SWAY_HEAD_WIDTH * bh
+                and mid - left.max() <= SWAY_HEAD * bh and right.min() - mid <= SWAY_HEAD * bh)
 
 
 LEGS_BELOW = 0.6  # how far below a still person's box (of its height) their legs may go on
