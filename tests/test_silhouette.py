@@ -262,3 +262,24 @@ def test_ankles_of_the_grounds_grey_are_not_cut_off_as_shadow(shadow):
     assert s is not None and not s.touches_edge
     head, sole = _errors(fig, s)
     assert abs(head) < 0.5 and abs(sole) < 0.5
+
+
+def test_a_body_whose_head_is_above_the_frame_is_cut_by_it():
+    """A person whose head is above the frame, the top rows of their shirt matched to the wall
+    behind: the cleaning of the head region takes what is left of those rows off the frame's top
+    edge, and the silhouette's top lies a few pixels under it, as wide as a chest (a still 1.78 m
+    man read 1.26 m, fresh seed 71). That is cut by the frame's edge; a whole head just under the
+    edge is not."""
+    rng = np.random.default_rng(3)
+    fig = render_figure(top=(80.0, -45.0), height=200, size=(160, 240), rng=rng)
+    image = fig.image.copy()
+    image[:5] = fig.background[:5]  # the shirt's top rows like the wall
+    mask, bg = _mask(fig, rng)
+    mask[:5] = 0
+    box = np.array([fig.box[0], 6.0, fig.box[2], fig.box[3]])  # the detector's box, under the edge
+    s = locate_person(image, mask, bg, box, fig.up)
+    assert s is not None and s.head[1] > 4 and s.touches_edge
+    whole = render_figure(top=(80.0, 5.0), height=150, size=(160, 240), rng=rng)
+    mask, bg = _mask(whole, rng)
+    s = locate_person(whole.image, mask, bg, whole.box, whole.up)
+    assert not s.touches_edge and abs(_errors(whole, s)[0]) < 0.6

@@ -129,7 +129,8 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
     near = _near_outside(inside)
     touches = _touches_edge(person, inside, near=near) or _box_at_edge(box, (w_img, h_img)) \
         or tight[3] >= near_bottom or box[3] >= near_bottom or _head_runs_out(m, near, top_x, top_y, height_px) \
-        or _feet_run_out(person_like, person, cols, rows[-1], height_px, near)
+        or _feet_run_out(person_like, person, cols, rows[-1], height_px, near) \
+        or _headless_at_top(person, inside, top_x, top_y, height_px)
     width_px = float(cols[-1] - cols[0] + 1)
     upright = height_px / max(width_px, 1.0) >= MIN_ASPECT and _tilt_deg(person[:int(top_y + height_px / 2)]) <= MAX_TILT_DEG
     cx0, cy0, cx1, cy1 = core_box
@@ -552,6 +553,30 @@ def _head_runs_out(m: np.ndarray, near: np.ndarray | None, top_x: float, top_y: 
     raw = (m[:y1, x0:x1] == FOREGROUND) | (m[:y1, x0:x1] == SHADOW)
     start = int(rows_near.max())  # the lowest row beside outside-the-frame pixels, above the head top
     return bool(raw[start:].any(axis=1).all())
+
+
+HEADLESS_TOP_WIDTH = 0.2  # (of the height) a silhouette this wide just under its top, at the frame's top edge, has no head
+
+
+def _headless_at_top(person: np.ndarray, inside: np.ndarray, top_x: float, top_y: float, height_px: float) -> bool:
+    """Is this a body whose head is above the frame: its top within the head cleaning's reach
+    (HEAD_OPENING of the height) of the frame's top edge, and as wide as a chest just under it
+    (over HEADLESS_TOP_WIDTH of the height, 4 % below the top: rendered heads near the frame's top
+    edge are 0.06-0.18 wide there, a chest 0.22-0.29)? The top rows of a white shirt cut by the
+    frame's top matched a light wall, and the cleaning took the rest of them off the edge: a still
+    1.78 m man whose head was 90 px above the frame read 1.26 m (fresh seed 71)."""
+    k = int(np.ceil(max(EDGE_MARGIN_PX, HEAD_OPENING * height_px)))
+    r0 = int(np.floor(top_y))
+    above = inside[max(0, r0 - k):r0 + 1, max(0, int(top_x) - 2):int(top_x) + 3]
+    if above.all():  # the frame's edge is farther above the top
+        return False
+    row = person[min(person.shape[0] - 1, int(round(top_y + 0.04 * height_px)))]
+    cols = np.flatnonzero(row)
+    if not len(cols):
+        return False
+    runs = np.split(cols, np.flatnonzero(np.diff(cols) > 1) + 1)
+    run = min(runs, key=lambda c: 0 if c[0] <= top_x <= c[-1] else min(abs(c[0] - top_x), abs(c[-1] - top_x)))
+    return (run[-1] - run[0] + 1) / height_px > HEADLESS_TOP_WIDTH
 
 
 def _box_at_edge(box: np.ndarray, size, margin: float = EDGE_MARGIN_PX) -> bool:
