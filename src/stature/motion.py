@@ -351,7 +351,7 @@ def background_and_unseen(frames: Iterable[np.ndarray], people_boxes: Iterable[n
             sway[r0:r1, c0:c1] = np.median(dev, axis=0)  # robust to passers-by in under half the samples
     if never_seen.any():
         boxes = np.asarray(people_boxes[-1], float).reshape(-1, 4)
-        out = remove_still_people(out, boxes, never_seen, sway if len(frames) >= 5 else None)
+        out = remove_still_people(out, boxes, never_seen, sway)  # all zeros (no sway seen) under 5 samples
     return out, never_seen
 
 
