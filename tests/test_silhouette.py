@@ -283,3 +283,26 @@ def test_a_body_whose_head_is_above_the_frame_is_cut_by_it():
     mask, bg = _mask(whole, rng)
     s = locate_person(whole.image, mask, bg, whole.box, whole.up)
     assert not s.touches_edge and abs(_errors(whole, s)[0]) < 0.6
+
+
+def test_people_side_by_side_in_one_box_are_split_into_one_each():
+    """A detector box over two people whose pixels merged, over a track that walks beside someone:
+    one candidate per head, each with its own head top and sole (within a pixel), tracked but not
+    measured; over no such track the box stays one candidate."""
+    from stature.candidates import Candidate
+    from stature.pipeline import split_pairs
+
+    class Upright:
+        def up(self, point):
+            return first.up
+
+    rng = np.random.default_rng(5)
+    first, second, mask, bg = _pair(rng)
+    union = np.r_[np.minimum(first.box[:2], second.box[:2]), np.maximum(first.box[2:], second.box[2:])]
+    merged = Candidate(union, 0.9, "detector", locate_person(second.image, mask, bg, union, first.up), "occluded")
+    parts = split_pairs(second.image, mask, bg, [merged], Upright(), together=union[None])
+    assert len(parts) == 2 and all(p.beside and p.reason == "occluded" and p.silhouette.heads == 1 for p in parts)
+    for p, fig in zip(sorted(parts, key=lambda p: p.silhouette.head[0]), (first, second)):
+        head_err, sole_err = _errors(fig, p.silhouette)
+        assert abs(head_err) < 1.0 and abs(sole_err) < 1.0
+    assert split_pairs(second.image, mask, bg, [merged], Upright(), together=np.zeros((0, 4))) == [merged]

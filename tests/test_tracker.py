@@ -305,3 +305,29 @@ def test_someone_standing_still_keeps_their_id_while_a_walker_passes_in_front():
     assert after["walker"] not in (before, UNMATCHED)
     # without the crowd known, the still person's track goes off with the walker (the fault)
     assert run(crowded_known=False)[-1]["walker"] == before
+
+
+def test_people_side_by_side_keep_their_sides_where_their_positions_swap():
+    """Two people walking side by side, located from the two halves of one merged silhouette
+    (a group): where their ground positions come out crossed for a few frames (a leg of one
+    counted as the other's), each track stays with its side of the image."""
+    def frames(cross):
+        for f in range(40):
+            a, b = _person(-0.3 + 0.03 * f, 5.0), _person(0.3 + 0.03 * f, 5.0)
+            if 25 <= f < 28 and cross:
+                a, b = (a[0], b[1]), (b[0], a[1])  # the positions swap, the boxes keep their sides
+            yield f, [a, b]
+
+    def left_ids(groups):
+        t = Tracker(min_hits=3, max_gap=20)
+        left = []
+        for f, people in frames(cross=True):
+            boxes, pos = zip(*people)
+            keys = t.update(f, np.array(boxes), np.array(pos), 0.6, groups=groups)
+            left.append(t.public_id(keys[0]))
+        return left
+
+    kept = left_ids([1, 1])
+    assert set(kept[3:]) == {kept[3]}  # one id for the left person throughout
+    crossed = left_ids(None)
+    assert crossed[26] != crossed[3]  # without the group the left box goes to the other track

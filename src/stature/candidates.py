@@ -31,6 +31,7 @@ class Candidate:
     source: str = "detector"  # "detector" | "motion" | "track"
     silhouette: object | None = None  # silhouette.Silhouette, once located
     reason: str = ""  # why this frame of the person cannot be used ("" = usable)
+    beside: int = 0  # people side by side whose pixels merged, located alone: their group (pipeline.split_pairs)
 
 
 def detect_people(detector, frame: np.ndarray) -> list[Candidate]:

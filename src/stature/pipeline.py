@@ -5,7 +5,8 @@
 2. per frame: normalise the light, foreground mask (``motion``), person boxes (``detector``,
    every ``detector_every`` frames; the tracks' predictions in between);
 3. per person box: head top and sole from the person's own pixels (``silhouette``), checks
-   (cut by the edge, occluded, upright), height by the method (``heights``);
+   (cut by the edge, occluded, upright), height by the method (``heights``); a box over people
+   walking side by side, split into one candidate per head (``split_pairs``);
 4. identities (``tracker``), rows to the CSV and memory (``result.Recorder``), protected learning
    of the background;
 5. at the end: one standing height and 95 % interval per person (``stats``), RESULT.json.
@@ -22,7 +23,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections import defaultdict
+from collections import defaultdict, deque
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
@@ -166,6 +167,7 @@ class HeightMeasurer:
         self._worker = None  # the thread pool that push() runs background subtraction on
         self._learning = None  # the background model learning from a frame, in the worker
         self.unseen = None  # pixels the background never saw empty (bool), from start()
+        self.two_headed: dict = {}  # track key -> its last candidates: two-headed (people side by side) or not
 
     def start(self, samples) -> None:
         """Seed the background model from sample frames of the first seconds (an iterable; people's
@@ -237,6 +239,8 @@ class HeightMeasurer:
                                         heights=fragment_heights(self.recorder.people),
                                         blind_gap=round(opts.join_blind_gap_s * span),
                                         dark_gap=round(opts.join_dark_gap_s * span), frame_size=self.size)
+        joined = {later: first for later, first in joined.items()
+                  if not is_still_phantom(self.recorder.people.get(later), opts.confirm_score)}
         records, tracks = join_fragments(self.recorder.people, joined)
         people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score,
                                   min_used=opts.min_used)
@@ -310,10 +314,11 @@ class HeightMeasurer:
             candidates = _candidates(found, mask, index, self.tracker, self.meter)
         with timer("silhouette"):
             candidates = _measure_silhouettes(normal, mask, background, candidates, self.meter, opts,
-                                              self.motion.coarse_mask, self.unseen)
+                                              self.motion.coarse_mask, self.unseen,
+                                              walking_together(self.tracker, self.two_headed, index))
         with timer("tracker"):
             rows = _track_and_record(normal, index, candidates, self.meter, self.tracker, self.recorder, self.fps, mask,
-                                     self.unseen)
+                                     self.unseen, self.two_headed)
         if self._learns(index):
             protect = enlarge_boxes(np.array([c.box for c in candidates]).reshape(-1, 4), 0.2)
             if in_worker:  # before the next frame's subtraction, which is queued behind it
@@ -336,6 +341,14 @@ def motion_scale(size, opts: MeasureOptions) -> float:
     if opts.motion_scale:
         return float(opts.motion_scale)
     return 0.5 if size[0] > MOTION_FULL_WIDTH else 1.0
+
+
+def is_still_phantom(record, min_score: float) -> bool:
+    """A track that stood in one place and was never recognised as a person by the detector: the
+    ghost a person who stood still leaves in the background when they set off, no one's
+    continuation (joined to a passer-by's fragment, the ghost's constant 1.11 m got reported)."""
+    return record is not None and record.max_score < min_score and len(record.speeds) > 0 \
+        and float(np.median(record.speeds)) < WALKING_MPS
 
 
 def bootstrap_samples(source: VideoSource, opts: MeasureOptions):
@@ -399,7 +412,7 @@ def _candidates(found, mask, index, tracker: Tracker, meter: HeightMeter) -> lis
 
 
 def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter, opts,
-                         coarse_mask: bool = False, unseen=None) -> list[Candidate]:
+                         coarse_mask: bool = False, unseen=None, together=None) -> list[Candidate]:
     """Head top and sole of each candidate; drops those without enough person pixels and marks
     the frames that cannot be used."""
     kept = []
@@ -414,6 +427,7 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
         if not c.reason and s.heads > 1:  # people side by side in one silhouette: whose head, whose sole?
             c.reason = "occluded"
         kept.append(c)
+    kept = split_pairs(frame, mask, background, kept, meter, coarse_mask, unseen, together)
     kept = one_per_silhouette(kept)
     if len(kept) > 1:  # people whose regions overlap: their pixels may merge, use neither ...
         regions = enlarge_boxes(np.array([c.silhouette.box for c in kept]), 0.05)
@@ -426,6 +440,53 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
                 c.reason = "occluded"  # ... unless one stands in front and beyond the other's reach
     return kept
 
+
+PAIR_MEMORY = 25  # a track whose last so many candidates ...
+PAIR_TWO_HEADED = 12  # ... were two-headed this often walks beside someone (not a crossing)
+
+
+def walking_together(tracker: Tracker, two_headed: dict, index: int) -> np.ndarray:
+    """Predicted boxes of the live tracks that walk beside someone: two-headed candidates in
+    PAIR_TWO_HEADED of their last PAIR_MEMORY."""
+    for key in set(two_headed) - tracker.alive_keys():
+        del two_headed[key]
+    boxes = [t.predict(index)[1] for t in tracker.tracks if sum(two_headed.get(t.key, ())) >= PAIR_TWO_HEADED]
+    return np.array(boxes, float).reshape(-1, 4)
+
+
+def split_pairs(frame, mask, background, candidates: list[Candidate], meter: HeightMeter,
+                coarse_mask: bool = False, unseen=None, together=None) -> list[Candidate]:
+    """Each detector box over people walking side by side whose pixels merged (a silhouette with
+    several heads, over one of the ``together`` boxes: see :func:`walking_together`) becomes one
+    candidate per head: the pixels between the dips beside its head, located alone and boxed by
+    them. They are tracked from their own soles, each on its side (``Candidate.beside``: their
+    group), and not measured: which leg is whose is not known (measured where their soles were
+    level, they read +4 to +9 cm on the CCTV stand-in's pairs)."""
+    out, group = [], 1
+    for c in candidates:
+        s = c.silhouette
+        if s.heads < 2 or c.source != "detector" or s.touches_edge or mask is None or together is None \
+                or not len(together) or box_iou(c.box[None], together).max() < 0.3:
+            out.append(c)
+            continue
+        cuts = [s.box[0]] + list(s.splits) + [s.box[2]]
+        parts = []
+        for a, b in zip(cuts, cuts[1:]):
+            alone = mask.copy()
+            alone[:, :max(0, int(round(a)))] = 0
+            alone[:, int(round(b)):] = 0
+            box = np.array([max(a, c.box[0]), c.box[1], min(b, c.box[2]), c.box[3]], float)
+            up = meter.up([(box[0] + box[2]) / 2, box[3]])
+            p = locate_person(frame, alone, background, box, up, coarse_mask=coarse_mask, unseen=unseen)
+            if p is None or p.heads > 1 or p.touches_edge:
+                break
+            parts.append(Candidate(np.array(p.box, float), c.score, c.source, p, "occluded", beside=group))
+        if len(parts) < s.heads:
+            out.append(c)
+            continue
+        out.extend(parts)
+        group += 1
+    return out
 
 SAME_SILHOUETTE = 0.05  # two candidates whose head tops and soles lie this close (of the height) found one person
 
@@ -464,7 +525,7 @@ def clear_in_front(silhouette, others: np.ndarray, head_margin: float = 0.03, be
 
 
 def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tracker, recorder: Recorder,
-                      fps: float, mask=None, unseen=None) -> list:
+                      fps: float, mask=None, unseen=None, two_headed=None) -> list:
     if not candidates:
         tracker.update(index, np.zeros((0, 4)), np.zeros((0, 2)), 1.0)
         recorder.forget(tracker.alive_keys())
@@ -473,20 +534,29 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     lowest = np.array([c.silhouette.sole for c in candidates])
     boxes = np.array([c.box for c in candidates])
     tight = np.array([c.silhouette.box for c in candidates])
-    for c, crowded in zip(candidates, tracker.crowded(index, boxes) | tracker.crowded(index, tight)):
+    beside = np.array([c.beside > 0 for c in candidates])
+    paired = beside | np.array([c.silhouette.heads > 1 for c in candidates])
+    starts = ~(beside & tracker.crowded(index, boxes))  # the second of a pair tracked as two starts no third
+    crowd = np.where(beside, 3, 2)  # people side by side touch their own track and the other's
+    for c, crowded in zip(candidates, tracker.crowded(index, boxes, crowd) | tracker.crowded(index, tight, crowd)):
         if crowded and c.reason != "cut by edge":
             c.reason = "occluded"  # two tracked people meet here: their pixels may merge
-    occluded = np.array([c.reason in ("occluded", "not upright") for c in candidates])
+            c.beside = 0  # (people side by side meeting a third: as any crowd)
+    occluded = np.array([c.reason in ("occluded", "not upright") and not c.beside for c in candidates])
     # people overlapping (or pixels bent by a neighbour): each is tracked from its own detector box
     feet = np.where(occluded[:, None], np.c_[(boxes[:, 0] + boxes[:, 2]) / 2, boxes[:, 3]], lowest)
     positions, gates = meter.positions(feet)
     gates = np.where(occluded, 1.5 * gates, gates)
     # overlapping, cut or bent: rough, unless the detector is sure of a box shaped like one person
     # (people walking in pairs overlap all the time and must still be tracked)
-    reliable = np.array([not c.reason or _one_confident_person(c) for c in candidates])
-    looks = describe(frame, tight, mask, usable=[not c.reason for c in candidates])  # people standing apart
+    reliable = np.array([not c.reason or c.beside or _one_confident_person(c) for c in candidates])
+    looks = describe(frame, tight, mask, usable=[not c.reason and not c.beside for c in candidates])  # people standing apart
     keys = tracker.update(index, boxes, positions, gates, reliable=reliable, features=torso_colours(frame, boxes),
-                          looks=looks, crowded=occluded)
+                          looks=looks, crowded=occluded, starts=starts, groups=[c.beside for c in candidates])
+    if two_headed is not None:
+        for key, two in zip(keys, paired):
+            if key >= 0:
+                two_headed.setdefault(int(key), deque(maxlen=PAIR_MEMORY)).append(bool(two))
     headings = _headings(tracker, keys, meter, fps)
     sole = meter.sole_under_head(lowest, headings, meter.measure(head, lowest)[0])
     heights, in_range, m_per_px = meter.measure(head, sole)

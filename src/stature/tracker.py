@@ -76,6 +76,7 @@ class Track:
     looks: Looks = field(default_factory=Looks)  # colour histograms at its start and end (appearance.py)
     look_strikes: int = 0  # usable frames in a row that look unlike the track's recent ones
     recent: deque = field(default_factory=lambda: deque(maxlen=STILL_FRAMES))  # its last filtered positions
+    side: tuple | None = None  # (frame, image x) where it was last one of people side by side
 
     @property
     def still(self) -> bool:
@@ -115,7 +116,7 @@ class Tracker:
 
     # ------------------------------------------------------------------ per frame
     def update(self, frame: int, boxes: np.ndarray, positions: np.ndarray, gates, reliable=None,
-               features=None, looks=None, crowded=None) -> np.ndarray:
+               features=None, looks=None, crowded=None, starts=None, groups=None) -> np.ndarray:
         """Match this frame's detections; returns the track key of each detection (every
         detection gets one: a matched track or a new tentative one), ``UNMATCHED`` for suppressed
         duplicates. Use :meth:`public_id` to turn keys into reported ids. Detections not
@@ -135,6 +136,8 @@ class Tracker:
         keys = np.full(len(boxes), UNMATCHED, dtype=int)
         looks = None if looks is None else np.asarray(looks, float).reshape(len(boxes), -1)
         rows, cols = self._assign(frame, boxes, positions, gates, feats, looks)
+        if groups is not None:
+            cols = self._keep_sides(frame, rows, cols, boxes, np.asarray(groups))
         changed = []
         for r, c in zip(rows, cols):
             t = self.tracks[r]
@@ -159,7 +162,7 @@ class Tracker:
         for c in np.setdiff1d(np.arange(len(boxes)), cols):
             if len(matched_boxes) and overlap_ratio(boxes[c:c + 1], matched_boxes).max() > self.duplicate_iou:
                 continue  # a second box on someone already matched
-            if not reliable[c] or not np.all(np.isfinite(positions[c])):
+            if not reliable[c] or not np.all(np.isfinite(positions[c])) or (starts is not None and not starts[c]):
                 continue  # no trustworthy position to start a person from
             t = self._start(frame, boxes[c], positions[c], gates[c])
             t.feature = None if feats is None else feats[c].copy()
@@ -169,6 +172,27 @@ class Tracker:
             matched_boxes = np.vstack([matched_boxes, boxes[c]])
         self._age(frame, set(keys[keys != UNMATCHED].tolist()))
         return keys
+
+    def _keep_sides(self, frame, rows, cols, boxes, groups, within: int = 50):
+        """People side by side keep their sides: two detections of one group (the parts of people
+        whose pixels merged) matched to two tracks that were last seen side by side (within
+        ``within`` frames) go to them in the same left-right order."""
+        cols = np.array(cols)
+        where = {int(c): k for k, c in enumerate(cols)}
+        for g in set(groups[groups > 0].tolist()):
+            members = [int(c) for c in np.flatnonzero(groups == g) if int(c) in where]
+            if len(members) != 2:
+                continue
+            (a, b), tracks = members, [self.tracks[rows[where[m]]] for m in members]
+            if any(t.side is None or frame - t.side[0] > within for t in tracks):
+                continue
+            x = [(boxes[m][0] + boxes[m][2]) / 2 for m in members]
+            if (x[0] - x[1]) * (tracks[0].side[1] - tracks[1].side[1]) < 0:  # sides swapped: swap back
+                cols[where[a]], cols[where[b]] = b, a
+        for r, c in zip(rows, cols):
+            if groups[c] > 0:
+                self.tracks[r].side = (frame, float((boxes[c][0] + boxes[c][2]) / 2))
+        return cols
 
     def public_id(self, key: int) -> int:
         for t in self.tracks:
@@ -195,9 +219,10 @@ class Tracker:
         boxes = [t.predict(frame)[1] for t in self.tracks if t.misses <= max_misses]
         return np.array(boxes).reshape(-1, 4)
 
-    def crowded(self, frame: int, boxes: np.ndarray, pad: float = 0.1) -> np.ndarray:
-        """For each box (N, 4): does it touch the predicted boxes of two or more confirmed tracks?
-        (People close together in the image, even where the detector sees only one box.)"""
+    def crowded(self, frame: int, boxes: np.ndarray, tracks=2, pad: float = 0.1) -> np.ndarray:
+        """For each box (N, 4): does it touch the predicted boxes of ``tracks`` (per box, or for all)
+        or more confirmed tracks? (People close together in the image, even where the detector sees
+        only one box.)"""
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         live = [t.predict(frame)[1] for t in self.tracks if t.confirmed and t.misses <= self.max_gap]
         if len(live) < 2 or not len(boxes):
@@ -205,7 +230,7 @@ class Tracker:
         pred = np.array(live)
         w, h = (pred[:, 2] - pred[:, 0])[:, None], (pred[:, 3] - pred[:, 1])[:, None]
         grown = pred + pad * np.hstack([-w, -h, w, h])
-        return (overlap_ratio(boxes, grown) > 0.05).sum(axis=1) >= 2
+        return (overlap_ratio(boxes, grown) > 0.05).sum(axis=1) >= np.broadcast_to(tracks, (len(boxes),))
 
     def finish(self) -> list[Track]:
         """End every track; returns all confirmed tracks ever seen, by id."""
