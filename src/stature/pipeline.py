@@ -35,8 +35,8 @@ from .candidates import Candidate, detector_tiles, motion_blobs, start_detecting
 from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import background_and_unseen, enlarge_boxes, make_motion, noise_variance, same_light
-from .result import (FrameRow, Recorder, build_result, fragment_heights, is_fragment, join_fragments,
-                     summarise_people, untangle_pairs)
+from .result import (FrameRow, Recorder, build_result, fragment_heights, is_fragment, is_still_phantom,
+                     join_fragments, summarise_people, untangle_pairs)
 from .silhouette import EDGE_MARGIN_PX, locate_person  # (cut at the top: a box within the edge margin of the top row)
 from .tracker import Tracker, box_iou, overlap_ratio, torso_colours
 from .video import VideoSource
@@ -343,14 +343,6 @@ def motion_scale(size, opts: MeasureOptions) -> float:
     return 0.5 if size[0] > MOTION_FULL_WIDTH else 1.0
 
 
-def is_still_phantom(record, min_score: float) -> bool:
-    """A track that stood in one place and was never recognised as a person by the detector: the
-    ghost a person who stood still leaves in the background when they set off, no one's
-    continuation (joined to a passer-by's fragment, the ghost's constant 1.11 m got reported)."""
-    return record is not None and record.max_score < min_score and len(record.speeds) > 0 \
-        and float(np.median(record.speeds)) < WALKING_MPS
-
-
 def bootstrap_samples(source: VideoSource, opts: MeasureOptions):
     """Frames sampled evenly over the first seconds of a video, for the background (yielded as
     they are decoded)."""
@@ -536,9 +528,10 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     tight = np.array([c.silhouette.box for c in candidates])
     beside = np.array([c.beside > 0 for c in candidates])
     paired = beside | np.array([c.silhouette.heads > 1 for c in candidates])
-    starts = ~(beside & tracker.crowded(index, boxes))  # the second of a pair tracked as two starts no third
+    touching = tracker.touching(index, boxes)
+    starts = ~(beside & (touching >= 2))  # the second of a pair tracked as two starts no third
     crowd = np.where(beside, 3, 2)  # people side by side touch their own track and the other's
-    for c, crowded in zip(candidates, tracker.crowded(index, boxes, crowd) | tracker.crowded(index, tight, crowd)):
+    for c, crowded in zip(candidates, np.maximum(touching, tracker.touching(index, tight)) >= crowd):
         if crowded and c.reason != "cut by edge":
             c.reason = "occluded"  # two tracked people meet here: their pixels may merge
             c.beside = 0  # (people side by side meeting a third: as any crowd)

@@ -242,6 +242,14 @@ def is_phantom(record: PersonRecord, min_seen: int, min_score: float) -> bool:
     return record.seen < min_seen or record.max_score < min_score
 
 
+def is_still_phantom(record, min_score: float) -> bool:
+    """A track that stood in one place and was never recognised as a person by the detector: the
+    ghost a person who stood still leaves in the background when they set off, no one's
+    continuation (joined to a passer-by's fragment, the ghost's constant 1.11 m got reported)."""
+    return record is not None and record.max_score < min_score and len(record.speeds) > 0 \
+        and float(np.median(record.speeds)) < WALKING_MPS
+
+
 # A standing height over this is hardly any person's (about one man in 10,000 among the tallest
 # nations, fewer elsewhere): it is the pixels of people one behind the other, merged into one tall
 # silhouette throughout (the CCTV stand-in drawn with seed 2: 2.32 and 2.56 m, +-0.03 m, for people

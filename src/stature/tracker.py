@@ -219,18 +219,17 @@ class Tracker:
         boxes = [t.predict(frame)[1] for t in self.tracks if t.misses <= max_misses]
         return np.array(boxes).reshape(-1, 4)
 
-    def crowded(self, frame: int, boxes: np.ndarray, tracks=2, pad: float = 0.1) -> np.ndarray:
-        """For each box (N, 4): does it touch the predicted boxes of ``tracks`` (per box, or for all)
-        or more confirmed tracks? (People close together in the image, even where the detector sees
-        only one box.)"""
+    def touching(self, frame: int, boxes: np.ndarray, pad: float = 0.1) -> np.ndarray:
+        """For each box (N, 4): how many confirmed tracks' predicted boxes it touches (two or more:
+        people close together in the image, even where the detector sees only one box)."""
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         live = [t.predict(frame)[1] for t in self.tracks if t.confirmed and t.misses <= self.max_gap]
-        if len(live) < 2 or not len(boxes):
-            return np.zeros(len(boxes), bool)
+        if not live or not len(boxes):
+            return np.zeros(len(boxes), int)
         pred = np.array(live)
         w, h = (pred[:, 2] - pred[:, 0])[:, None], (pred[:, 3] - pred[:, 1])[:, None]
         grown = pred + pad * np.hstack([-w, -h, w, h])
-        return (overlap_ratio(boxes, grown) > 0.05).sum(axis=1) >= np.broadcast_to(tracks, (len(boxes),))
+        return (overlap_ratio(boxes, grown) > 0.05).sum(axis=1)
 
     def finish(self) -> list[Track]:
         """End every track; returns all confirmed tracks ever seen, by id."""
