@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from stature.motion import (BACKGROUND, FOREGROUND, SHADOW, MOTION_NAMES, bootstrap_background,
-                            enlarge_boxes, make_motion, shadow_like)
+from stature.motion import (BACKGROUND, FOREGROUND, SHADOW, MOTION_NAMES, bootstrap_background, edge_contrast,
+                            enlarge_boxes, is_ghost, make_motion, shadow_like)
 
 
 def _scene(seed=0, noise=1.5):
@@ -73,6 +73,35 @@ def test_unseeded_model_takes_first_frame_as_background():
     assert (m.apply(first) == FOREGROUND).mean() < 0.01
     later = m.apply(frame())
     assert (later[10:30, 10:18] == FOREGROUND).mean() > 0.9  # the ghost the paper's approach leaves
+
+
+def test_a_ghost_is_told_from_a_person_by_whose_outline_the_foreground_has():
+    """A person the model learnt who then left (a ghost: foreground in their shape, but the frame
+    there is plain ground) against the same person in front of the learnt empty ground, on a
+    textured ground whose own edges are everywhere."""
+    import cv2
+
+    rng = np.random.default_rng(7)
+    ground = cv2.GaussianBlur(rng.normal(128, 40, (80, 60, 3)), (0, 0), 0.8).clip(0, 255).astype(np.uint8)
+    person = ground.copy()
+    person[15:65, 24:36] = (40, 50, 170)  # a 50 px tall figure
+    person[8:16, 27:33] = (60, 90, 120)  # a head
+    box = (22, 6, 38, 67)
+    for scene, frame, ghost in ((person, ground, True), (ground, person, False)):
+        m = make_motion("mog2")
+        m.seed(scene)
+        noisy = np.clip(frame.astype(float) + rng.normal(0, 1.5, frame.shape), 0, 255).astype(np.uint8)
+        mask = m.apply(noisy)
+        assert (mask[20:60, 26:34] == FOREGROUND).mean() > 0.9  # foreground either way
+        contrast = edge_contrast(noisy, m.background(), mask, box)
+        assert (contrast < 0.5) if ghost else (contrast > 1.0), contrast
+        assert is_ghost(noisy, m.background(), mask, box) is ghost
+    flat = np.full_like(ground, 128)  # no edge in the background: nothing to judge by
+    m = make_motion("mog2")
+    m.seed(flat)
+    frame = flat.copy()
+    frame[15:65, 24:36] = (40, 50, 170)
+    assert edge_contrast(frame, m.background(), m.apply(frame), box) is None and not is_ghost(frame, m.background(), m.apply(frame), box)
 
 
 def test_temporal_difference_and_none():

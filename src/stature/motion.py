@@ -644,3 +644,49 @@ def _nan_median0(stack: np.ndarray) -> np.ndarray:
     lo = np.take_along_axis(s, np.maximum((n - 1) // 2, 0)[None], axis=0)[0]
     hi = np.take_along_axis(s, np.maximum(n // 2, 0)[None], axis=0)[0]
     return np.where(n > 0, 0.5 * (lo + hi), np.nan)
+
+
+# A ghost: the place a person stood in while the background model learnt them, now empty. It
+# differs from the model in the person's shape, so it is foreground, but the outline is the
+# model's, not the frame's: along the blob's edge the background has the person's contour and the
+# frame has only the ground's texture. (A person in front of the scene: the other way round.)
+GHOST_EDGE_RATIO = 0.5  # the frame's gradient along the blob's edge under this share of the background's
+GHOST_MIN_EDGE = 8.0  # grey levels per pixel of the background's gradient there: less is no outline to judge by
+
+
+def edge_contrast(frame: np.ndarray, background: np.ndarray, mask: np.ndarray, box) -> float | None:
+    """How strongly the outline of the foreground in ``box`` (xyxy) shows in the frame, as a share
+    of how strongly it shows in the background: the mean gradient magnitude (Sobel, grey) along the
+    foreground's edge (its pixels within one of the rest) in the frame over that in the background.
+    A person seen in front of the scene gives ~1 or more; a ghost (the background holds what is
+    gone) well under 1. None when there is no edge, or the background has none there to speak of
+    (then nothing tells the two apart)."""
+    h, w = mask.shape[:2]
+    x0, y0, x1, y1 = (int(round(v)) for v in box)
+    x0, y0, x1, y1 = max(0, x0 - 2), max(0, y0 - 2), min(w, x1 + 2), min(h, y1 + 2)
+    if x1 - x0 < 4 or y1 - y0 < 4:
+        return None
+    fg = (mask[y0:y1, x0:x1] == FOREGROUND).astype(np.uint8)
+    kernel = np.ones((3, 3), np.uint8)
+    edge = (cv2.dilate(fg, kernel) != cv2.erode(fg, kernel))
+    edge[[0, -1], :] = False  # the region's own border is no outline
+    edge[:, [0, -1]] = False
+    if edge.sum() < 8:
+        return None
+
+    def gradient(image):
+        grey = cv2.cvtColor(np.ascontiguousarray(image[y0:y1, x0:x1]), cv2.COLOR_BGR2GRAY).astype(np.float32)
+        return np.hypot(cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)) / 4.0
+
+    in_background = float(gradient(background)[edge].mean())
+    if in_background < GHOST_MIN_EDGE:
+        return None
+    return float(gradient(frame)[edge].mean()) / in_background
+
+
+def is_ghost(frame: np.ndarray, background: np.ndarray | None, mask: np.ndarray | None, box) -> bool:
+    """Is the foreground in ``box`` a ghost (see :func:`edge_contrast`)?"""
+    if background is None or mask is None:
+        return False
+    contrast = edge_contrast(frame, background, mask, box)
+    return contrast is not None and contrast < GHOST_EDGE_RATIO

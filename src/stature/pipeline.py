@@ -34,7 +34,7 @@ from .calibration import Calibration
 from .candidates import Candidate, detector_tiles, motion_blobs, start_detecting
 from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
-from .motion import background_and_unseen, enlarge_boxes, make_motion, noise_variance, same_light
+from .motion import background_and_unseen, enlarge_boxes, is_ghost, make_motion, noise_variance, same_light
 from .result import (FrameRow, Recorder, build_result, fragment_heights, is_fragment, is_still_phantom,
                      join_fragments, summarise_people, untangle_pairs)
 from .silhouette import EDGE_MARGIN_PX, locate_person  # (cut at the top: a box within the edge margin of the top row)
@@ -311,7 +311,7 @@ class HeightMeasurer:
         normal, mask, background = motion_out
         with timer("detector"):
             found = detection() if detection is not None else None
-            candidates = _candidates(found, mask, index, self.tracker, self.meter)
+            candidates = _candidates(found, normal, mask, background, index, self.tracker, self.meter)
         with timer("silhouette"):
             candidates = _measure_silhouettes(normal, mask, background, candidates, self.meter, opts,
                                               self.motion.coarse_mask, self.unseen,
@@ -395,12 +395,14 @@ def bootstrap_plan(fps: float, frame_count: int, opts: MeasureOptions) -> tuple[
     return span, max(1, span // opts.bootstrap_samples)
 
 
-def _candidates(found, mask, index, tracker: Tracker, meter: HeightMeter) -> list[Candidate]:
+def _candidates(found, frame, mask, background, index, tracker: Tracker, meter: HeightMeter) -> list[Candidate]:
     """Person boxes: the detector's (``found``) on its frames, the live tracks' predictions on the
-    others (``found`` None), and person-like moving blobs that none of those cover."""
+    others (``found`` None), and person-like moving blobs that none of those cover and that are
+    no ghost (:func:`motion.is_ghost`: left out, they are also left to the background's learning)."""
     if found is None:
         found = [Candidate(box, 1.0, "track") for box in tracker.predicted_boxes(index)]
-    return found + motion_blobs(mask, found, meter.plausible_box)
+    blobs = motion_blobs(mask, found, meter.plausible_box)
+    return found + [c for c in blobs if not is_ghost(frame, background, mask, c.box)]
 
 
 def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter, opts,
