@@ -254,6 +254,28 @@ def test_a_few_bad_frames_first_do_not_lock_a_person_out():
     assert not row(40, 1.70).used and row(41, 1.92).used
 
 
+def test_a_person_who_stood_against_a_guess_and_then_walked_is_measured_as_they_walked():
+    """A person still from the first frame is located against a painted-in guess (their legs left
+    in it: 1.40 m); when they set off, against background seen empty (1.80 m). Where there are
+    enough frames of the latter, only those are used; a person who never moves keeps theirs."""
+    from stature.result import summarise_people
+
+    def record(n_guessed, n_seen):
+        rec = PersonRecord()
+        for f in range(n_guessed + n_seen):
+            guessed = f < n_guessed
+            rec.add(FrameRow(f, np.array([0.0, 0, 10, 40]), np.zeros(2), np.zeros(2), 1.40 if guessed else 1.80, True,
+                             "", 0.01, 0.001, score=0.9, guessed=guessed))
+        return rec
+
+    people = {1: record(60, 30), 2: record(60, 0), 3: record(60, 4)}
+    out = {p["id"]: p for p in summarise_people(people, {k: [k] for k in people}, 25.0, min_seen=5, min_used=6)}
+    assert abs(out[1]["height_m"] - 1.80) < 0.005 and out[1]["frames"] == 30
+    assert abs(out[2]["height_m"] - 1.40) < 0.005  # never seen against the empty scene: as measured
+    assert abs(out[3]["height_m"] - 1.40) < 0.05 and out[3]["frames"] == 64  # too few seen-empty frames to go by
+    assert len(people[1].frames) == 90  # the record itself is left as it was
+
+
 def test_one_in_front_and_beyond_the_others_reach_is_clear():
     from stature.pipeline import clear_in_front
     from stature.silhouette import Silhouette

@@ -261,6 +261,38 @@ def test_the_legs_below_a_still_persons_short_box_are_painted_out_too():
     assert 225 <= rows.max() <= 240  # down to the shoes' soles, not into the asphalt
 
 
+def test_legs_the_first_cut_left_inside_a_still_persons_box_are_painted_out_too(monkeypatch):
+    """GrabCut in the box can keep only the upper body (khaki legs on brown pavers, CCTV stand-in:
+    the legs stayed in the background, the man's pixels ended at the hips and his torso, 1.0 m
+    tall, fell out of the plausible and was learnt away). A first cut that stops more than
+    LEGS_SHORT of the box's height above the box's bottom is taken for a box that stops there:
+    the legs are cut from its bottom down, as under a short box."""
+    import cv2
+
+    from stature.motion import background_and_unseen
+
+    bg, frames = _still_person_with_shoes()
+    box = [np.array([[78.0, 30, 122, 236]])] * 9  # down to the soles (234)
+    real = cv2.grabCut
+    calls = []
+
+    def hips_only(img, mask, *args):  # the first cut loses everything under the hips (row 140)
+        out = real(img, mask, *args)
+        if not calls:
+            y0 = int(max(0, 30 - 0.3 * 206))  # the first cut's region starts 0.3 box heights above the box
+            mask[140 - y0:] = np.where(mask[140 - y0:] == cv2.GC_FGD, cv2.GC_BGD, mask[140 - y0:])
+            mask[140 - y0:] = np.where(mask[140 - y0:] == cv2.GC_PR_FGD, cv2.GC_PR_BGD, mask[140 - y0:])
+        calls.append(1)
+        return out
+
+    monkeypatch.setattr(cv2, "grabCut", hips_only)
+    out, unseen = background_and_unseen(frames, box)
+    err = np.abs(out.astype(float) - bg).max(axis=2)
+    assert len(calls) == 2  # the first cut, then the legs' cut
+    assert np.median(err[150:225, 86:98]) < 20 and np.median(err[150:225, 102:114]) < 20  # the legs: asphalt again
+    assert unseen[150:225, 88:112].all()
+
+
 def test_the_knees_where_the_two_cuts_meet_are_painted_out_too():
     """The first cut (GrabCut in the box) can leave out the knees just above the box's bottom; the
     legs' cut painted from the box's bottom down, so a band of leg stayed in the background there,

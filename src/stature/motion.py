@@ -389,7 +389,9 @@ def remove_still_people(background: np.ndarray, boxes: np.ndarray, never_seen: n
         cut.append((np.asarray(box, float), person_full))
     # after all the cuts above: GrabCut's random numbers are drawn for them as they always were
     for box, person in cut:
-        legs = legs_below_box(background, person, box)
+        rows = np.flatnonzero(person.any(axis=1))  # a cut that stopped well above the box's bottom left the legs
+        short = len(rows) and box[3] - rows[-1] > LEGS_SHORT * (box[3] - box[1])
+        legs = legs_below_box(background, person, box, from_row=float(rows[-1]) if short else None)
         if legs is not None:
             (x, y), hole = legs
             region = (slice(y, y + hole.shape[0]), slice(x, x + hole.shape[1]))
@@ -494,7 +496,7 @@ LEGS_UNLIKE = 40.0  # colour distance (RGB) from the ground at the same rows tha
 LEGS_SHORT = 0.15
 
 
-def legs_below_box(background: np.ndarray, person: np.ndarray, box: np.ndarray):
+def legs_below_box(background: np.ndarray, person: np.ndarray, box: np.ndarray, from_row: float | None = None):
     """The rest of the legs of a person standing still whose detector box stops short of the
     soles (at the knees, say): where they stood in every sample, the median keeps what lies below
     the box, and the sole is then read at the box's bottom (a 1.64 m person read 1.74 m in every
@@ -505,14 +507,17 @@ def legs_below_box(background: np.ndarray, person: np.ndarray, box: np.ndarray):
     side at their rows (dark shoes, which GrabCut leaves to the ground) within a tenth of the
     box's height. Returns ``((x, y), hole)``: the region's origin and its pixels to paint out
     (grown by two pixels), or None when the legs found end less than LEGS_SHORT of the box's
-    height below it."""
+    height below it. ``from_row``: the legs are looked for from this row down instead of from the
+    box's bottom (where the first cut stopped well above it: GrabCut in the box kept only the
+    upper body), as far down as from a short box."""
     h, w = person.shape
     x0, y0, x1, y1 = box
     bw, bh = x1 - x0, y1 - y0
-    rx0, ry0 = int(max(0, x0 - 0.3 * bw)), int(max(0, y0 + 0.5 * bh))
+    start = y1 if from_row is None else min(float(from_row), y1)
+    rx0, ry0 = int(max(0, x0 - 0.3 * bw)), int(max(0, min(y0 + 0.5 * bh, start - 0.2 * bh)))
     rx1, ry1 = int(min(w, x1 + 0.3 * bw)), int(min(h, y1 + LEGS_BELOW * bh))
-    bottom = int(y1) - ry0  # the box's bottom row in the region
-    if ry1 - int(y1) < 4 or bottom <= 0:
+    bottom = int(start) - ry0  # the row the legs are looked for from, in the region
+    if ry1 - int(start) < 4 or bottom <= 0:
         return None
     roi = np.ascontiguousarray(background[ry0:ry1, rx0:rx1])
     body = person[ry0:ry1, rx0:rx1]

@@ -580,7 +580,8 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
                        not reason, reason, float(m_per_px[k]), float(cal_sigma[k]),
                        c.score if c.source == "detector" else 0.0, float(np.linalg.norm(headings[k])),
                        float(ground_m[k]), float(dh_per_m[k]), float(along[k]),
-                       box_ratio[k], reason == "cut by edge" and min(c.box[1], c.silhouette.box[1]) <= EDGE_MARGIN_PX)
+                       box_ratio[k], reason == "cut by edge" and min(c.box[1], c.silhouette.box[1]) <= EDGE_MARGIN_PX,
+                       bool(guessed[k]))
         pid = tracker.public_id(int(keys[k]))
         recorder.add(int(keys[k]), pid, row)
         rows.append((pid, row))

@@ -5,7 +5,9 @@ RESULT.json (keys other tools rely on; more may be added)::
 
     {"video", "frames", "fps", "image_size", "method", "rule", "motion",
      "people": [{"id", "height_m", "interval_m": [lo, hi], "sigma_m", "first_frame", "last_frame",
-                 "frames" (frames used), "frames_seen", "frames_not_used": {reason: count},
+                 "frames" (frames used: where some were located against a guess and at least
+                 min_used against background seen empty, these alone, see seen_empty_only),
+                 "frames_seen", "frames_not_used": {reason: count},
                  "mode", "step_frames", "gait_dip_m", "components_m"}],
      "per_frame": [{"frame", "id", "box": [x0, y0, x1, y1], "height_m" (null when not used),
                     "used", "reason"}]  (the unmeasured people's rows too: where they were),
@@ -31,7 +33,7 @@ import csv
 import os
 import tempfile
 from array import array
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -61,6 +63,7 @@ class FrameRow:
     along: float = float("nan")  # |cos| between the walking direction and the line of sight (0: standing)
     box_ratio: float = float("nan")  # head-to-sole length of the person's pixels / the detector box's height
     cut_top: bool = False  # cut by the frame's top edge (the head above it)
+    guessed: bool = False  # the head top or the sole located against background never seen empty (a guess)
 
 
 @dataclass
@@ -77,6 +80,7 @@ class PersonRecord:
     along: array = field(default_factory=lambda: array("d"))
     box_ratios: array = field(default_factory=lambda: array("d"))
     top_cut: array = field(default_factory=lambda: array("l"))  # frames cut by the frame's top edge
+    guessed: array = field(default_factory=lambda: array("b"))  # per used frame: located against a guess (1)
     seen: int = 0
     max_score: float = 0.0
     first_frame: int = -1
@@ -113,6 +117,7 @@ class PersonRecord:
             self.dh_per_m.append(row.dh_per_m)
             self.along.append(row.along)
             self.box_ratios.append(row.box_ratio)
+            self.guessed.append(int(row.guessed))
         else:
             self.not_used[row.reason] = self.not_used.get(row.reason, 0) + 1
             if row.cut_top:
@@ -130,6 +135,7 @@ class PersonRecord:
         self.dh_per_m += other.dh_per_m
         self.along += other.along
         self.box_ratios += other.box_ratios
+        self.guessed += other.guessed
         self.top_cut += other.top_cut
         self.seen += other.seen
         self.max_score = max(self.max_score, other.max_score)
@@ -417,6 +423,7 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
     for pid, rec in sorted(people.items(), key=lambda kv: kv[1].first_frame):
         if is_phantom(rec, min_seen, min_score):
             continue
+        rec = seen_empty_only(rec, min_used)
         entry = {"id": pid, "track_ids": tracks.get(pid, [pid]), "first_frame": rec.first_frame,
                  "last_frame": rec.last_frame, "frames": len(rec.frames), "frames_seen": rec.seen,
                  "frames_not_used": dict(rec.not_used)}
@@ -445,6 +452,24 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
         else:
             entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None)
         out.append(entry)
+    return out
+
+
+def seen_empty_only(record: PersonRecord, min_used: int) -> PersonRecord:
+    """The record with only its used frames located against background that was seen empty,
+    where it also has frames located against a guess and enough of the former to measure by
+    (:func:`measurable`): a person who stood still from the start and then walked off is measured
+    as they walked (their place was painted in with their legs left in it: a 1.82 m man read
+    1.39 m over his 250 standing frames)."""
+    guessed = np.frombuffer(record.guessed, np.int8).astype(bool) if len(record.guessed) == len(record.frames) else None
+    if guessed is None or not guessed.any() or not measurable(int((~guessed).sum()), record.seen, min_used):
+        return record
+    keep = np.flatnonzero(~guessed)
+    out = replace(record)
+    for name in ("frames", "heights", "m_per_px", "calibration_sigma", "speeds", "ground_m", "dh_per_m", "along",
+                 "box_ratios", "guessed"):
+        values = getattr(record, name)
+        setattr(out, name, array(values.typecode, (values[k] for k in keep)))
     return out
 
 
