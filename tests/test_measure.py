@@ -274,6 +274,9 @@ def test_a_person_who_stood_against_a_guess_and_then_walked_is_measured_as_they_
     assert abs(out[2]["height_m"] - 1.40) < 0.005  # never seen against the empty scene: as measured
     assert abs(out[3]["height_m"] - 1.40) < 0.05 and out[3]["frames"] == 64  # too few seen-empty frames to go by
     assert len(people[1].frames) == 90  # the record itself is left as it was
+    from stature.result import measured_against_a_guess
+
+    assert measured_against_a_guess(people) == {2}  # every height a guess: keeps no one off who sets off
 
 
 def test_one_in_front_and_beyond_the_others_reach_is_clear():

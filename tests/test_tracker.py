@@ -238,6 +238,28 @@ def test_fragments_of_other_heights_are_not_joined():
     assert t.fragments(max_gap=15, heights={1: 1.70, 2: 1.85}) == {}
 
 
+def test_a_still_person_measured_against_a_guess_is_joined_by_their_walk_from_where_they_stood():
+    """A person standing still from the first frame is measured against the painted-in guess
+    behind them (head and shoes left in it: short); when they set off, their walking track starts
+    where they stood, as tall as they are. Their standing height keeps that track away unless it
+    is known to be a guess; one that starts metres away is still kept away by it."""
+    frames = [[_person(0.0, 5)] for _ in range(30)] + [[] for _ in range(6)] + \
+             [[_person(0.05 * (f - 36), 5)] for f in range(36, 60)]
+    t = Tracker(min_hits=2, max_gap=3)
+    _run(t, frames)
+    t.finish()
+    heights = {1: 1.61, 2: 1.88}
+    assert t.fragments(max_gap=15, heights=heights) == {}
+    assert t.fragments(max_gap=15, heights=heights, guessed={1}) == {2: 1}
+    far = [[_person(0.0, 5)] for _ in range(30)] + [[] for _ in range(6)] + \
+          [[_person(3.5 + 0.05 * (f - 36), 5)] for f in range(36, 60)]  # beyond JOIN_GATE (3)
+    t = Tracker(min_hits=2, max_gap=3)
+    _run(t, far)
+    t.finish()
+    assert t.fragments(max_gap=15, max_step=0.2, heights={1: 1.61, 2: 1.88}, guessed={1}) == {}
+    assert t.fragments(max_gap=15, max_step=0.2, heights={1: 1.87, 2: 1.88}, guessed={1}) == {2: 1}  # a walk off, as tall
+
+
 def test_a_track_that_goes_on_with_someone_else_is_split():
     """Two people meet; the detector sees one of them afterwards, in the other's clothes: the track
     is split after a few frames instead of mixing the two people."""

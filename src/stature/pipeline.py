@@ -36,7 +36,7 @@ from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import background_and_unseen, enlarge_boxes, is_ghost, make_motion, noise_variance, same_light
 from .result import (FrameRow, Recorder, build_result, fragment_heights, is_fragment, is_still_phantom,
-                     join_fragments, summarise_people, untangle_pairs)
+                     join_fragments, measured_against_a_guess, summarise_people, untangle_pairs)
 from .silhouette import EDGE_MARGIN_PX, locate_person  # (cut at the top: a box within the edge margin of the top row)
 from .tracker import Tracker, box_iou, overlap_ratio, torso_colours
 from .video import VideoSource
@@ -238,7 +238,8 @@ class HeightMeasurer:
         joined = self.tracker.fragments(max_gap=round(opts.join_gap_s * span), max_step=max_step,
                                         heights=fragment_heights(self.recorder.people),
                                         blind_gap=round(opts.join_blind_gap_s * span),
-                                        dark_gap=round(opts.join_dark_gap_s * span), frame_size=self.size)
+                                        dark_gap=round(opts.join_dark_gap_s * span), frame_size=self.size,
+                                        guessed=measured_against_a_guess(self.recorder.people))
         joined = {later: first for later, first in joined.items()
                   if not is_still_phantom(self.recorder.people.get(later), opts.confirm_score)}
         records, tracks = join_fragments(self.recorder.people, joined)

@@ -366,6 +366,13 @@ def fragment_heights(people: dict[int, PersonRecord], min_used: int = 5) -> dict
     return {pid: float(np.median(rec.heights)) for pid, rec in people.items() if len(rec.heights) >= min_used}
 
 
+def measured_against_a_guess(people: dict[int, PersonRecord]) -> set[int]:
+    """The tracks whose every used frame was located against a painted-in guess (see
+    :func:`seen_empty_only`): their heights keep no one away who sets off from where they stood."""
+    return {pid for pid, rec in people.items()
+            if len(rec.guessed) and len(rec.guessed) == len(rec.frames) and all(rec.guessed)}
+
+
 def join_fragments(people: dict[int, PersonRecord], joined: dict[int, int]) -> tuple[dict, dict]:
     """Records with later fragments folded into the first (``joined``: later id -> first id, see
     :meth:`Tracker.fragments`); also returns each person's track ids. ``people`` is left as it

@@ -240,7 +240,7 @@ class Tracker:
     def fragments(self, max_gap: int, max_step: float | None = None, heights: dict | None = None,
                   max_height_difference: float = 0.08, max_look_distance: float = MAX_LOOK_DISTANCE,
                   blind_gap: int | None = None, dark_gap: int | None = None,
-                  frame_size: tuple[int, int] | None = None) -> dict[int, int]:
+                  frame_size: tuple[int, int] | None = None, guessed: set | None = None) -> dict[int, int]:
         """After :meth:`finish`: ``{id: earlier id}`` for confirmed tracks that continue an earlier
         one (a person lost for longer than the tracker's ``max_gap``, e.g. a long occlusion or a
         group, or picked up afresh while their old track still coasted: up to MAX_JOIN_OVERLAP
@@ -255,7 +255,9 @@ class Tracker:
           ``dark_gap`` frames, and where either was never seen apart from others, the torso
           colours must agree and the gap be at most ``blind_gap`` frames (defaults ``max_gap``);
         - is as tall, where ``heights`` (``{id: metres}``) knows both: within
-          ``max_height_difference``;
+          ``max_height_difference``; but a height in ``guessed`` (ids whose every height was read
+          against a painted-in guess: a still person's head or shoes left in it) keeps no track
+          away that starts where it was (within its gate, JOIN_GATE at least): the person setting off;
         - does not follow a track that left the view: with ``frame_size`` (w, h), one last seen
           within EXIT_MARGIN of the image's left, right or bottom side and not picked up within
           EXIT_GAP frames walked out (someone who comes back is counted as a new person, as
@@ -270,6 +272,7 @@ class Tracker:
         otherwise bridge two people)."""
         done = sorted((t for t in self.ended if t.confirmed), key=lambda t: t.first_frame)
         heights = heights or {}
+        guessed = guessed or set()
         blind_gap = max_gap if blind_gap is None else int(blind_gap)
         dark_gap = max_gap if dark_gap is None else int(dark_gap)
         cost = np.full((len(done), len(done)), _INFEASIBLE)
@@ -285,6 +288,8 @@ class Tracker:
                 if looks is None or gap > {"seen": max_gap, "dark": dark_gap, "unseen": blind_gap}[seen]:
                     continue  # looks like someone else, or lost for too long to tell
                 ha, hb = heights.get(a.id), heights.get(b.id)
+                if a.id in guessed and np.linalg.norm(a.pos - b.start_pos) <= max(a.gate, JOIN_GATE):
+                    ha = None  # where a still person stood, measured against a guess, they set off
                 tall = 0.0 if ha is None or hb is None else abs(ha - hb) / max_height_difference
                 if tall > 1.0:
                     continue  # someone of another height
@@ -310,7 +315,7 @@ class Tracker:
                 continue
             a = done[later_of[j]]
             first = joined.get(a.id, a.id)
-            hs = chain_heights.setdefault(first, [heights[first]] if first in heights else [])
+            hs = chain_heights.setdefault(first, [heights[first]] if first in heights and first not in guessed else [])
             if a.looks.last is not None:
                 chain_look[first] = a.looks.last
             hb, look_b = heights.get(b.id), b.looks.first
