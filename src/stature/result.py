@@ -5,8 +5,8 @@ RESULT.json (keys other tools rely on; more may be added)::
 
     {"video", "frames", "fps", "image_size", "method", "rule", "motion",
      "people": [{"id", "height_m", "interval_m": [lo, hi], "sigma_m", "first_frame", "last_frame",
-                 "frames" (frames used: where some were located against a guess and at least
-                 min_used against background seen empty, these alone, see seen_empty_only),
+                 "frames" (frames used: where some were located against a guess and enough to
+                 measure by against background seen empty, these alone, see seen_empty_only),
                  "frames_seen", "frames_not_used": {reason: count},
                  "mode", "step_frames", "gait_dip_m", "components_m"}],
      "per_frame": [{"frame", "id", "box": [x0, y0, x1, y1], "height_m" (null when not used),
@@ -100,6 +100,11 @@ class PersonRecord:
         del self.recent[:-window]
         if len(self.recent) > warm_up and abs(row.height_m - float(np.median(self.recent))) > tolerance_m:
             row.used, row.reason = False, "implausible"
+
+    @property
+    def against_a_guess(self) -> np.ndarray:
+        """Per used frame (bool): located against background never seen empty (FrameRow.guessed)."""
+        return np.frombuffer(self.guessed, np.int8).astype(bool)
 
     def add(self, row: FrameRow) -> None:
         if self.first_frame < 0:
@@ -369,8 +374,7 @@ def fragment_heights(people: dict[int, PersonRecord], min_used: int = 5) -> dict
 def measured_against_a_guess(people: dict[int, PersonRecord]) -> set[int]:
     """The tracks whose every used frame was located against a painted-in guess (see
     :func:`seen_empty_only`): their heights keep no one away who sets off from where they stood."""
-    return {pid for pid, rec in people.items()
-            if len(rec.guessed) and len(rec.guessed) == len(rec.frames) and all(rec.guessed)}
+    return {pid for pid, rec in people.items() if len(rec.frames) and rec.against_a_guess.all()}
 
 
 def join_fragments(people: dict[int, PersonRecord], joined: dict[int, int]) -> tuple[dict, dict]:
@@ -468,8 +472,8 @@ def seen_empty_only(record: PersonRecord, min_used: int) -> PersonRecord:
     (:func:`measurable`): a person who stood still from the start and then walked off is measured
     as they walked (their place was painted in with their legs left in it: a 1.82 m man read
     1.39 m over his 250 standing frames)."""
-    guessed = np.frombuffer(record.guessed, np.int8).astype(bool) if len(record.guessed) == len(record.frames) else None
-    if guessed is None or not guessed.any() or not measurable(int((~guessed).sum()), record.seen, min_used):
+    guessed = record.against_a_guess
+    if not guessed.any() or not measurable(int((~guessed).sum()), record.seen, min_used):
         return record
     keep = np.flatnonzero(~guessed)
     out = replace(record)
