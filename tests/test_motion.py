@@ -206,6 +206,31 @@ def test_a_still_person_missed_in_some_samples_is_left_out_of_all():
     assert np.median(np.abs(clean - bg[10:30, 10:18])) < 10
 
 
+def test_a_still_person_passed_in_front_of_in_one_sample_is_still_left_out_of_all():
+    """Someone passing in front of a still person in one sample (here one the detector missed them
+    in) changes their box's pixels there: they are still a person who never moves, left out of
+    every sample. The passer-by's own box, whose pixels are theirs only in that sample, is not."""
+    from stature.pipeline import still_boxes_everywhere
+
+    bg, frame = _scene(6, noise=1.0)
+    frames, boxes = [], []
+    for i in range(8):
+        f = frame(person_at=(10, 10))  # still, found in samples 0, 3 and 6 only
+        b = [np.array([8.0, 8, 20, 32])] if i % 3 == 0 else []
+        if i == 4:
+            f[12:36, 6:22] = (200, 200, 60)  # someone passing in front, found
+            b.append(np.array([5.0, 11, 23, 37]))
+        frames.append(f)
+        boxes.append(np.array(b).reshape(-1, 4))
+    out = still_boxes_everywhere(frames, boxes)
+    for i, b in enumerate(out):
+        assert any(np.allclose(x, [8, 8, 20, 32]) for x in b)  # the still person's box in every sample
+        assert i == 4 or not any(np.allclose(x, [5, 11, 23, 37]) for x in b)  # the passer-by's only in theirs
+    assert np.abs(bootstrap_background(frames, boxes)[10:30, 10:18].astype(int) - bg[10:30, 10:18]).max() > 50
+    clean = bootstrap_background(frames, out)[10:30, 10:18].astype(int)
+    assert np.median(np.abs(clean - bg[10:30, 10:18])) < 10
+
+
 def test_the_background_behind_a_person_who_never_moves_is_known_to_be_a_guess():
     from stature.motion import background_and_unseen
 

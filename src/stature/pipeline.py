@@ -361,22 +361,29 @@ def _boxes_of(candidates) -> np.ndarray:
     return np.array([c.box for c in candidates()], float).reshape(-1, 4)
 
 
-def still_boxes_everywhere(frames, boxes, max_change: float = 6.0) -> list[np.ndarray]:
-    """Each sample's boxes plus those of the other samples whose pixels never change (a person who
+STILL_PASSERS = 0.2  # the share of the background's samples in which someone may pass in front of a still person
+
+
+def still_boxes_everywhere(frames, boxes, max_change: float = 6.0, passers: float = STILL_PASSERS) -> list[np.ndarray]:
+    """Each sample's boxes plus those of the other samples whose pixels do not change (a person who
     does not move, missed by the detector in some samples, must still be left out of every
     sample: else the median keeps them in the background). ``max_change``: mean absolute
-    difference (grey levels) of a box's pixels from their median over the samples."""
+    difference (grey levels) of a box's pixels from their median over the samples. In up to
+    ``passers`` of the samples they may differ more: someone passing in front (the CCTV stand-in's
+    still man, boxed in 8 of 15 samples and passed in one, stayed in the background and was never
+    measured); but not in the box's own sample (a walker's box shows them only there)."""
     boxes = [np.asarray(b, float).reshape(-1, 4) for b in boxes]
     if len(frames) < 2 or not any(len(b) for b in boxes):
         return boxes
     h, w = frames[0].shape[:2]
     still = []
-    for b in np.vstack([b for b in boxes if len(b)]):
+    for k, b in ((k, b) for k, sample in enumerate(boxes) for b in sample):
         x0, y0, x1, y1 = (int(round(v)) for v in (max(0, b[0]), max(0, b[1]), min(w, b[2]), min(h, b[3])))
         if x1 - x0 < 2 or y1 - y0 < 2 or (still and box_iou(b[None], np.array(still))[0].max() > 0.5):
             continue
         crops = np.stack([f[y0:y1:2, x0:x1:2] for f in frames]).astype(np.float32)
-        if np.abs(crops - np.median(crops, axis=0)).mean(axis=(1, 2, 3)).max() <= max_change:
+        changed = np.abs(crops - np.median(crops, axis=0)).mean(axis=(1, 2, 3)) > max_change
+        if not changed[k] and changed.sum() <= int(passers * len(frames)):
             still.append(b)
     if not still:
         return boxes
