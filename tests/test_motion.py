@@ -231,6 +231,22 @@ def test_a_still_person_passed_in_front_of_in_one_sample_is_still_left_out_of_al
     assert np.median(np.abs(clean - bg[10:30, 10:18])) < 10
 
 
+def test_a_person_who_stood_and_left_during_the_samples_leaves_the_place_seen_empty():
+    """A person standing in 7 of 8 samples (found in three) and gone in the last: their box goes to
+    the samples that show them, not to the one that shows the place empty, which is then seen."""
+    from stature.motion import background_and_unseen
+    from stature.pipeline import still_boxes_everywhere
+
+    bg, frame = _scene(8, noise=1.0)
+    frames = [frame(person_at=(10, 10) if i < 7 else None) for i in range(8)]
+    boxes = [np.array([[8.0, 8, 20, 32]]) if i % 3 == 0 else np.zeros((0, 4)) for i in range(8)]
+    out = still_boxes_everywhere(frames, boxes)
+    assert [len(b) for b in out] == [1] * 7 + [0]
+    background, unseen = background_and_unseen(frames, out)
+    assert not unseen[10:30, 10:18].any()
+    assert np.median(np.abs(background[10:30, 10:18].astype(int) - bg[10:30, 10:18])) < 10
+
+
 def test_the_background_behind_a_person_who_never_moves_is_known_to_be_a_guess():
     from stature.motion import background_and_unseen
 

@@ -367,16 +367,18 @@ STILL_PASSERS = 0.2  # the share of the background's samples in which someone ma
 def still_boxes_everywhere(frames, boxes, max_change: float = 6.0, passers: float = STILL_PASSERS) -> list[np.ndarray]:
     """Each sample's boxes plus those of the other samples whose pixels do not change (a person who
     does not move, missed by the detector in some samples, must still be left out of every
-    sample: else the median keeps them in the background). ``max_change``: mean absolute
-    difference (grey levels) of a box's pixels from their median over the samples. In up to
-    ``passers`` of the samples they may differ more: someone passing in front (the CCTV stand-in's
-    still man, boxed in 8 of 15 samples and passed in one, stayed in the background and was never
-    measured); but not in the box's own sample (a walker's box shows them only there)."""
+    sample they stand in: else the median keeps them in the background). ``max_change``: mean
+    absolute difference (grey levels) of a box's pixels from their median over the samples. In up
+    to ``passers`` of the samples they may differ more, but not in the box's own sample (a walker's
+    box shows them only there): someone passing in front (the CCTV stand-in's still man, boxed in
+    8 of 15 samples and passed in one, stayed in the background and was never measured), or the
+    place empty before the person came or after they left: the samples before the first and after
+    the last that show them get no box (they see the place empty)."""
     boxes = [np.asarray(b, float).reshape(-1, 4) for b in boxes]
     if len(frames) < 2 or not any(len(b) for b in boxes):
         return boxes
     h, w = frames[0].shape[:2]
-    still = []
+    still, shown = [], []  # still boxes; per still box, the samples from the first to the last that show the person
     for k, b in ((k, b) for k, sample in enumerate(boxes) for b in sample):
         x0, y0, x1, y1 = (int(round(v)) for v in (max(0, b[0]), max(0, b[1]), min(w, b[2]), min(h, b[3])))
         if x1 - x0 < 2 or y1 - y0 < 2 or (still and box_iou(b[None], np.array(still))[0].max() > 0.5):
@@ -384,14 +386,16 @@ def still_boxes_everywhere(frames, boxes, max_change: float = 6.0, passers: floa
         crops = np.stack([f[y0:y1:2, x0:x1:2] for f in frames]).astype(np.float32)
         changed = np.abs(crops - np.median(crops, axis=0)).mean(axis=(1, 2, 3)) > max_change
         if not changed[k] and changed.sum() <= int(passers * len(frames)):
+            there = np.flatnonzero(~changed)
             still.append(b)
+            shown.append((np.arange(len(frames)) >= there[0]) & (np.arange(len(frames)) <= there[-1]))
     if not still:
         return boxes
-    still = np.array(still)
+    still, shown = np.array(still), np.array(shown)
     out = []
-    for b in boxes:
-        missing = still if not len(b) else still[box_iou(still, b).max(axis=1) <= 0.5]
-        out.append(np.vstack([b, missing]))
+    for i, b in enumerate(boxes):
+        missing = shown[:, i] if not len(b) else shown[:, i] & (box_iou(still, b).max(axis=1) <= 0.5)
+        out.append(np.vstack([b, still[missing]]))
     return out
 
 
