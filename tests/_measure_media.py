@@ -35,6 +35,17 @@ def still_scene() -> synth.Scene:
     ), people_frames=40, look=synth.Look(ground="grass", seed=4), seed=4)
 
 
+def couple_scene() -> synth.Scene:
+    """A couple walking side by side towards a camera 3 m up, tilted 14 deg, 0.6 m apart (centre
+    to centre): the detector boxes both as one, and each less surely; daylight between them in
+    most frames (640x480)."""
+    cam = Camera.from_pose((640, 480), 600, 3.0, 14.0)
+    return synth.Scene("couple-test", cam, people=(
+        synth.PersonSpec(1.78, ((12.0, -0.3), (4.0, -0.3)), speed_mps=1.3, start_frame=30),
+        synth.PersonSpec(1.64, ((12.0, 0.3), (4.0, 0.3)), speed_mps=1.3, start_frame=30),
+    ), people_frames=190, look=synth.Look(ground="asphalt", seed=8), seed=8)
+
+
 def rolled_scene() -> synth.Scene:
     """A camera rolled 5 degrees and tilted 8: a walker crossing the whole view (640x480)."""
     cam = Camera.from_pose((640, 480), 600, 1.8, 8.0, roll_deg=5.0)

@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from _measure_media import render, rolled_scene, rule_calibration, still_scene, walker_scene
+from _measure_media import couple_scene, render, rolled_scene, rule_calibration, still_scene, walker_scene
 from stature.calibration import Calibration
 from stature.camera import Camera
 from stature.cli import main
@@ -98,6 +98,19 @@ def test_people_who_never_move_are_measured_whole(tmp_path_factory):
     assert score.found == 2 and not score.phantom_ids and not score.duplicate_ids
     for p in score.people:
         assert abs(p.error_m) < (0.03 if p.truth_id == 1 else 0.01), (p.truth_id, p.height_m, p.true_height_m)
+
+
+@pytest.mark.slow
+def test_a_couple_walking_side_by_side_are_both_measured(tmp_path_factory):
+    """Two people 0.6 m apart walking towards the camera: where each has a box of their own and
+    daylight shows between them, the detector's box over both goes and they are measured (+0.7,
+    -0.7 cm). Before, that box crowded them into "occluded" in every frame: neither was measured."""
+    scene = couple_scene()
+    path, truth = render(scene, str(tmp_path_factory.mktemp("couple")))
+    score = score_result(measure_video(path, Calibration(scene.image_size, camera=scene.camera)), truth)
+    assert score.found == 2 and not score.phantom_ids and not score.duplicate_ids
+    for p in score.people:
+        assert abs(p.error_m) < 0.035 and p.covered, (p.truth_id, p.height_m, p.true_height_m)
 
 
 @pytest.mark.slow

@@ -306,3 +306,65 @@ def test_people_side_by_side_in_one_box_are_split_into_one_each():
         head_err, sole_err = _errors(fig, p.silhouette)
         assert abs(head_err) < 1.0 and abs(sole_err) < 1.0
     assert split_pairs(second.image, mask, bg, [merged], Upright(), together=np.zeros((0, 4))) == [merged]
+
+
+
+def test_people_side_by_side_with_daylight_between_them_are_seen_apart():
+    """Two people side by side whose boxes overlap (grown as a detector's are) but whose pixels
+    stay 4 px apart: seen apart, each with its own head top and sole (within a pixel), and each
+    candidate knows the other as apart from it (to be measured, though tracked as crowded); 2.6 px
+    apart: too close to tell (APART_PX); their shirts touching (one blob): not apart, and both
+    occluded."""
+    from stature.candidates import Candidate
+    from stature.motion import enlarge_boxes
+    from stature.pipeline import MeasureOptions, _measure_silhouettes
+    from stature.silhouette import seen_apart
+
+    class Upright:
+        def up(self, point):
+            return np.array([0.0, -1.0])
+
+    def candidates(gap_h):
+        first, second, mask, bg = _pair(np.random.default_rng(5), gap_h=gap_h)
+        cands = [Candidate(enlarge_boxes(fig.box, 0.08)[0], 0.9, "detector") for fig in (first, second)]
+        return first, second, _measure_silhouettes(second.image, mask, bg, cands, Upright(), MeasureOptions())
+
+    first, second, kept = candidates(0.28)
+    a, b = kept
+    assert seen_apart(a.silhouette, b.silhouette) and len(a.apart) == 1 and len(b.apart) == 1
+    for c, fig in ((a, first), (b, second)):
+        head_err, sole_err = _errors(fig, c.silhouette)
+        assert abs(head_err) < 1.0 and abs(sole_err) < 1.0
+    _, _, close = candidates(0.27)
+    assert not seen_apart(close[0].silhouette, close[1].silhouette)
+    _, _, touching = candidates(0.255)
+    assert not seen_apart(touching[0].silhouette, touching[1].silhouette)
+    assert [c.reason for c in touching] == ["occluded", "occluded"] and all(len(c.apart) == 0 for c in touching)
+
+
+def test_a_lamp_posts_flicker_below_the_feet_is_not_the_persons():
+    """A thin piece of foreground apart from the body, inside the detector's box and running on
+    below it, where the frame is the background (a lamp post's edge that the video's coding made
+    flicker: on vtest.avi it put a man's sole 20 px under his shoes, 2.05 m for 1.77): not the
+    person's, the sole stays on the shoes. The same piece where something else is there (shoes
+    cut off from the legs by a band that matched the background) is the person's."""
+    from stature.silhouette import FOREGROUND
+
+    rng = np.random.default_rng(9)
+    for painted in (False, True):
+        fig = render_figure(top=(80.3, 40.4), height=140, rng=rng)
+        mask, bg = _mask(fig, rng)
+        image = fig.image.copy()
+        sole_y = int(round(fig.sole[1]))
+        rows, cols = slice(sole_y + 5, sole_y + 20), slice(64, 67)  # 3 px wide, 15 tall, beside the feet
+        mask[rows, cols] = FOREGROUND
+        if painted:
+            image[rows, cols] = (20, 20, 20)
+        box = fig.box + np.array([0.0, 0.0, 0.0, 6.0])  # the detector's box ends a little low
+        s = locate_person(image, mask, bg, box, fig.up)
+        head_err, sole_err = _errors(fig, s)
+        assert abs(head_err) < 1.0
+        if painted:
+            assert sole_err > 1.5  # the piece is the person's: it pulls the sole line down
+        else:
+            assert abs(sole_err) < 1.0  # (with the piece: 2.35 px low)

@@ -12,7 +12,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import cv2
@@ -32,6 +32,8 @@ class Candidate:
     silhouette: object | None = None  # silhouette.Silhouette, once located
     reason: str = ""  # why this frame of the person cannot be used ("" = usable)
     beside: int = 0  # people side by side whose pixels merged, located alone: their group (pipeline.split_pairs)
+    # the boxes (M, 4) of people near it whose pixels are apart from its (pipeline._measure_silhouettes)
+    apart: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
 
 
 def detect_people(detector, frame: np.ndarray) -> list[Candidate]:

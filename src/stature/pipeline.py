@@ -37,7 +37,7 @@ from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import background_and_unseen, enlarge_boxes, is_ghost, make_motion, noise_variance, same_light
 from .result import (FrameRow, Recorder, build_result, fragment_heights, is_fragment, is_still_phantom,
                      join_fragments, measured_against_a_guess, summarise_people, untangle_pairs)
-from .silhouette import EDGE_MARGIN_PX, locate_person  # (cut at the top: a box within the edge margin of the top row)
+from .silhouette import EDGE_MARGIN_PX, locate_person, seen_apart  # (cut at the top: a box within the edge margin of the top row)
 from .tracker import Tracker, box_iou, overlap_ratio, torso_colours
 from .video import VideoSource
 
@@ -435,16 +435,30 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
         kept.append(c)
     kept = split_pairs(frame, mask, background, kept, meter, coarse_mask, unseen, together)
     kept = one_per_silhouette(kept)
+    kept = without_boxes_over_pairs(kept)
     if len(kept) > 1:  # people whose regions overlap: their pixels may merge, use neither ...
         regions = enlarge_boxes(np.array([c.silhouette.box for c in kept]), 0.05)
         overlap = overlap_ratio(regions, regions)
         np.fill_diagonal(overlap, 0)
         boxes = np.array([c.box for c in kept])
+        near = overlap_ratio(enlarge_boxes(boxes, NEAR_PAD), enlarge_boxes(boxes, NEAR_PAD)) > 0.05
+        np.fill_diagonal(near, False)
         for k, c in enumerate(kept):
             hits = np.flatnonzero(overlap[k] > 0)
+            close = np.flatnonzero(near[k] | (overlap[k] > 0))
+            apart = [j for j in close if not c.reason and c.silhouette.heads == 1
+                     and seen_apart(c.silhouette, kept[j].silhouette)]
             if len(hits) and not c.reason and not clear_in_front(c.silhouette, boxes[hits]):
                 c.reason = "occluded"  # ... unless one stands in front and beyond the other's reach
+                if set(hits) <= set(apart):  # ... or (to measure by, not to track by) their pixels are apart
+                    c.apart = boxes[apart]
+            elif not c.reason:
+                c.apart = boxes[apart]
     return kept
+
+
+NEAR_PAD = 0.1  # boxes grown by this share that overlap are near each other (as Tracker.touching's)
+APART_TRACK_IOU = 0.3  # a track predicted over a neighbour seen apart (IoU over this) is that neighbour's
 
 
 PAIR_MEMORY = 25  # a track whose last so many candidates ...
@@ -515,6 +529,33 @@ def one_per_silhouette(candidates: list[Candidate]) -> list[Candidate]:
     return [c for c in candidates if id(c) in chosen]  # in their order: the tracker's input as before
 
 
+def without_boxes_over_pairs(candidates: list[Candidate], reach: float = 0.1) -> list[Candidate]:
+    """The candidates less the detector's boxes over two or more people (a silhouette with
+    several heads) each of whose heads another candidate's one-headed silhouette holds, those
+    side by side seen apart (``seen_apart``): the detector boxes a couple walking side by side
+    both as one, surely, and each, less surely. Left
+    in, the box over both crowded each into "occluded" (a rendered couple 0.6 m apart walking
+    towards the camera: neither measured); without it each is measured where their pixels are
+    apart (``seen_apart``). ``reach``: of the silhouette's width, how far outside it their heads
+    may lie."""
+    singles = [c for c in candidates if c.silhouette.heads == 1]
+    out = []
+    for c in candidates:
+        s = c.silhouette
+        if s.heads < 2 or c.source != "detector":
+            out.append(c)
+            continue
+        grow = reach * (s.box[2] - s.box[0])
+        inside = [o.silhouette for o in singles if s.box[1] - grow <= o.silhouette.head[1] <= s.box[1] + 0.25 * s.height_px]
+        cuts = [s.box[0] - grow] + list(s.splits) + [s.box[2] + grow]
+        holders = [[o for o in inside if a <= o.head[0] < b] for a, b in zip(cuts, cuts[1:])]
+        held = all(holders) and all(any(seen_apart(p, q) for p in left for q in right)
+                                    for left, right in zip(holders, holders[1:]))
+        if not held:
+            out.append(c)
+    return out
+
+
 def clear_in_front(silhouette, others: np.ndarray, head_margin: float = 0.03, behind: float = 0.1) -> bool:
     """Can the people in ``others`` (their boxes, xyxy) not spoil this silhouette's head top and
     sole, although their pixels may merge with its? So when each stands well behind it (box
@@ -542,10 +583,20 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     tight = np.array([c.silhouette.box for c in candidates])
     beside = np.array([c.beside > 0 for c in candidates])
     paired = beside | np.array([c.silhouette.heads > 1 for c in candidates])
-    touching = tracker.touching(index, boxes)
+    touched, predicted = tracker.touched(index, boxes)
+    touching = touched.sum(axis=1)
     starts = ~(beside & (touching >= 2))  # the second of a pair tracked as two starts no third
     crowd = np.where(beside, 3, 2)  # people side by side touch their own track and the other's
-    for c, crowded in zip(candidates, np.maximum(touching, tracker.touching(index, tight)) >= crowd):
+    by_tight = tracker.touched(index, tight)[0]
+    # measured apart: frames "occluded" only by neighbours whose pixels are apart from theirs
+    # (seen_apart: their own tracks do not crowd them either). They are tracked as the others
+    # ("occluded": from the detector's box, wide gates) and measured
+    apart = np.array([c.reason in ("", "occluded") and len(c.apart) > 0 for c in candidates])
+    for k, c in enumerate(candidates):
+        if apart[k] and len(predicted):
+            theirs = box_iou(predicted, c.apart).max(axis=1) > APART_TRACK_IOU
+            apart[k] = max((touched[k] & ~theirs).sum(), (by_tight[k] & ~theirs).sum()) < crowd[k]
+    for c, crowded in zip(candidates, np.maximum(touched.sum(axis=1), by_tight.sum(axis=1)) >= crowd):
         if crowded and c.reason != "cut by edge":
             c.reason = "occluded"  # two tracked people meet here: their pixels may merge
             c.beside = 0  # (people side by side meeting a third: as any crowd)
@@ -570,7 +621,9 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     ground_m, dh_per_m, along = meter.ground_slope(head, sole, headings)
     cal_sigma = meter.systematic_sigma(head, sole, heights, headings)  # calibration and sole model
     guessed = np.array([_on_unseen(unseen, c.silhouette) for c in candidates])  # located against a guess
-    for c in candidates:
+    for k, c in enumerate(candidates):
+        if apart[k] and c.reason == "occluded":
+            c.reason = ""
         if not c.reason and _head_far_above_box(unseen, c):
             c.reason = "implausible"  # a painted-in guess that differs from the scene passed as the head
     cal_sigma = np.hypot(cal_sigma, np.where(guessed, UNSEEN_SIGMA_FRAC * np.nan_to_num(heights), 0.0))

@@ -23,7 +23,7 @@ point; the sole is the mean bottom edge of the columns that reach the lowest lin
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -61,10 +61,20 @@ class Silhouette:
     # image x of the dips between head-like peaks along the top of the pixels: people side by
     # side whose pixels merged (empty for one person), see :func:`head_peaks`
     splits: tuple = ()
+    # the person's pixels: (row, column) of each in the upright region, mapped back to the image
+    # by ``pixels_in_image`` (None without a mask)
+    pixels: np.ndarray | None = field(default=None, compare=False, repr=False)
+    region: "_Upright | None" = field(default=None, compare=False, repr=False)
 
     @property
     def heads(self) -> int:
         return len(self.splits) + 1
+
+    def pixels_in_image(self) -> np.ndarray:
+        """(N, 2) image x, y of the person's pixels' centres (empty without a mask)."""
+        if self.pixels is None or self.region is None:
+            return np.zeros((0, 2))
+        return self.region.to_image(self.pixels[:, ::-1].astype(float))
 
 
 @dataclass(frozen=True)
@@ -137,7 +147,36 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
     fg = float(person[max(0, cy0):cy1, max(0, cx0):cx1].mean()) if cy1 > cy0 and cx1 > cx0 else 0.0
     _, dips = head_peaks(person)
     splits = tuple(float(region.to_image(np.array([[d, top_y]]))[0, 0]) for d in dips)
-    return Silhouette(head, sole, tight, height_px, fg, touches, upright, splits)
+    return Silhouette(head, sole, tight, height_px, fg, touches, upright, splits,
+                      np.argwhere(person).astype(np.int32), region)
+
+
+APART_PX = 4.0  # people whose pixels come no closer than this are seen apart (2 px: vtest.avi 100 matched of 114, 4 px: 102)
+
+
+def seen_apart(a: Silhouette, b: Silhouette, gap_px: float = APART_PX) -> bool:
+    """Are the two people's pixels separate, no pixel of one within ``gap_px`` of the other's,
+    and does neither one's head top or sole lie inside the other's box (grown by ``gap_px``)?
+    Then neither hides or spoils the other's head top and sole, although their boxes overlap (a
+    couple walking side by side with daylight between them): wherever one person hides part of
+    another, the hidden one's pixels end against the hider's. Without pixels (no mask): False."""
+    pa, pb = a.pixels_in_image(), b.pixels_in_image()
+    if not len(pa) or not len(pb):
+        return False
+    for s, o in ((a, b), (b, a)):
+        grown = o.box + np.array([-gap_px, -gap_px, gap_px, gap_px])
+        for pt in (s.head, s.sole):
+            if grown[0] <= pt[0] <= grown[2] and grown[1] <= pt[1] <= grown[3]:
+                return False
+    ia, ib = np.round(pa).astype(int), np.round(pb).astype(int)
+    lo = np.minimum(ia.min(axis=0), ib.min(axis=0))
+    hi = np.maximum(ia.max(axis=0), ib.max(axis=0))
+    ia, ib = ia - lo, ib - lo
+    canvas = np.zeros((hi[1] - lo[1] + 1, hi[0] - lo[0] + 1), np.uint8)
+    canvas[ia[:, 1], ia[:, 0]] = 1
+    k = 2 * int(np.ceil(gap_px)) + 1
+    near = cv2.dilate(canvas, np.ones((k, k), np.uint8))
+    return not near[ib[:, 1], ib[:, 0]].any()
 
 
 # ---------------------------------------------------------------------- the upright region
@@ -234,7 +273,7 @@ def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, 
     if bg is None:
         return _person_components(person, core, box), person
     cut = _cut_ground_shadow(person, img, bg)
-    kept = _person_components(cut, core, box)
+    kept = _person_components(cut, core, box, np.linalg.norm(img.astype(np.float32) - bg.astype(np.float32), axis=2))
     if kept is None:
         return None, cut
     if cut is not person:
@@ -271,10 +310,16 @@ def _feet_run_out(person_like: np.ndarray, person: np.ndarray, cols: np.ndarray,
     return False
 
 
-def _person_components(binary: np.ndarray, core, box) -> np.ndarray | None:
+PIECE_DISTANCE = 32.0  # a piece apart from the body differs from the background this much (median, RGB)
+
+
+def _person_components(binary: np.ndarray, core, box, distance: np.ndarray | None = None) -> np.ndarray | None:
     """The person's pixels among ``binary``: pieces (connected across one-pixel gaps) with a real
     share of the detector box's core, plus sizeable pieces lying within the box (a head whose neck
-    matched the background, a leg whose knee did)."""
+    matched the background, a leg whose knee did) that differ from the background (``distance``:
+    per pixel, the colour distance of the frame to it; median at least PIECE_DISTANCE). A lamp
+    post's edge that the video's coding made flicker (median 21), joined to a man walking behind
+    the sign on it on vtest.avi, put his sole 20 px under his shoes: 2.05 m for 1.77."""
     cx0, cy0, cx1, cy1 = core
     bridged = cv2.dilate(binary.astype(np.uint8), _OPEN_KERNEL)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(bridged, connectivity=8)
@@ -291,6 +336,9 @@ def _person_components(binary: np.ndarray, core, box) -> np.ndarray | None:
     x, y, w, h, area = (stats[:, k] for k in range(5))
     within = (x >= bx0 - 0.1 * bw) & (x + w <= bx1 + 0.1 * bw) & (y >= by0 - 0.1 * bh) & (y < by1) \
         & (area >= 0.01 * bw * bh)
+    if distance is not None:
+        for k in np.flatnonzero(within & ~keep):
+            within[k] = np.median(distance[(labels == k) & binary]) >= PIECE_DISTANCE
     keep |= within
     keep[0] = False
     return binary & keep[labels]

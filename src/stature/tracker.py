@@ -222,14 +222,19 @@ class Tracker:
     def touching(self, frame: int, boxes: np.ndarray, pad: float = 0.1) -> np.ndarray:
         """For each box (N, 4): how many confirmed tracks' predicted boxes it touches (two or more:
         people close together in the image, even where the detector sees only one box)."""
+        return self.touched(frame, boxes, pad)[0].sum(axis=1)
+
+    def touched(self, frame: int, boxes: np.ndarray, pad: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+        """Which confirmed tracks' predicted boxes (grown by ``pad``) each box touches: (N, T)
+        bool, and those T predicted boxes (T, 4)."""
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         live = [t.predict(frame)[1] for t in self.tracks if t.confirmed and t.misses <= self.max_gap]
-        if not live or not len(boxes):
-            return np.zeros(len(boxes), int)
-        pred = np.array(live)
+        pred = np.array(live, float).reshape(-1, 4)
+        if not len(pred) or not len(boxes):
+            return np.zeros((len(boxes), len(pred)), bool), pred
         w, h = (pred[:, 2] - pred[:, 0])[:, None], (pred[:, 3] - pred[:, 1])[:, None]
         grown = pred + pad * np.hstack([-w, -h, w, h])
-        return (overlap_ratio(boxes, grown) > 0.05).sum(axis=1)
+        return overlap_ratio(boxes, grown) > 0.05, pred
 
     def finish(self) -> list[Track]:
         """End every track; returns all confirmed tracks ever seen, by id."""
