@@ -457,7 +457,7 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
     return kept
 
 
-NEAR_PAD = 0.1  # boxes grown by this share that overlap are near each other (as Tracker.touching's)
+NEAR_PAD = 0.1  # boxes grown by this share that overlap are near each other (as in Tracker.touched)
 APART_TRACK_IOU = 0.3  # a track predicted over a neighbour seen apart (IoU over this) is that neighbour's
 
 

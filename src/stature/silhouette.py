@@ -61,8 +61,8 @@ class Silhouette:
     # image x of the dips between head-like peaks along the top of the pixels: people side by
     # side whose pixels merged (empty for one person), see :func:`head_peaks`
     splits: tuple = ()
-    # the person's pixels: (row, column) of each in the upright region, mapped back to the image
-    # by ``pixels_in_image`` (None without a mask)
+    # the person's pixels (bool) in the upright region, mapped back to the image by
+    # ``pixels_in_image`` (None without a mask)
     pixels: np.ndarray | None = field(default=None, compare=False, repr=False)
     region: "_Upright | None" = field(default=None, compare=False, repr=False)
 
@@ -74,7 +74,7 @@ class Silhouette:
         """(N, 2) image x, y of the person's pixels' centres (empty without a mask)."""
         if self.pixels is None or self.region is None:
             return np.zeros((0, 2))
-        return self.region.to_image(self.pixels[:, ::-1].astype(float))
+        return self.region.to_image(np.argwhere(self.pixels)[:, ::-1].astype(float))
 
 
 @dataclass(frozen=True)
@@ -147,8 +147,7 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
     fg = float(person[max(0, cy0):cy1, max(0, cx0):cx1].mean()) if cy1 > cy0 and cx1 > cx0 else 0.0
     _, dips = head_peaks(person)
     splits = tuple(float(region.to_image(np.array([[d, top_y]]))[0, 0]) for d in dips)
-    return Silhouette(head, sole, tight, height_px, fg, touches, upright, splits,
-                      np.argwhere(person).astype(np.int32), region)
+    return Silhouette(head, sole, tight, height_px, fg, touches, upright, splits, person, region)
 
 
 APART_PX = 4.0  # people whose pixels come no closer than this are seen apart (2 px: vtest.avi 100 matched of 114, 4 px: 102)
@@ -273,7 +272,7 @@ def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, 
     if bg is None:
         return _person_components(person, core, box), person
     cut = _cut_ground_shadow(person, img, bg)
-    kept = _person_components(cut, core, box, np.linalg.norm(img.astype(np.float32) - bg.astype(np.float32), axis=2))
+    kept = _person_components(cut, core, box, img, bg)
     if kept is None:
         return None, cut
     if cut is not person:
@@ -313,11 +312,12 @@ def _feet_run_out(person_like: np.ndarray, person: np.ndarray, cols: np.ndarray,
 PIECE_DISTANCE = 32.0  # a piece apart from the body differs from the background this much (median, RGB)
 
 
-def _person_components(binary: np.ndarray, core, box, distance: np.ndarray | None = None) -> np.ndarray | None:
+def _person_components(binary: np.ndarray, core, box, img: np.ndarray | None = None,
+                       bg: np.ndarray | None = None) -> np.ndarray | None:
     """The person's pixels among ``binary``: pieces (connected across one-pixel gaps) with a real
     share of the detector box's core, plus sizeable pieces lying within the box (a head whose neck
-    matched the background, a leg whose knee did) that differ from the background (``distance``:
-    per pixel, the colour distance of the frame to it; median at least PIECE_DISTANCE). A lamp
+    matched the background, a leg whose knee did) that differ from the background (given ``img``
+    and ``bg``: the median colour distance of their pixels to it at least PIECE_DISTANCE). A lamp
     post's edge that the video's coding made flicker (median 21), joined to a man walking behind
     the sign on it on vtest.avi, put his sole 20 px under his shoes: 2.05 m for 1.77."""
     cx0, cy0, cx1, cy1 = core
@@ -336,9 +336,11 @@ def _person_components(binary: np.ndarray, core, box, distance: np.ndarray | Non
     x, y, w, h, area = (stats[:, k] for k in range(5))
     within = (x >= bx0 - 0.1 * bw) & (x + w <= bx1 + 0.1 * bw) & (y >= by0 - 0.1 * bh) & (y < by1) \
         & (area >= 0.01 * bw * bh)
-    if distance is not None:
+    if img is not None and bg is not None:
         for k in np.flatnonzero(within & ~keep):
-            within[k] = np.median(distance[(labels == k) & binary]) >= PIECE_DISTANCE
+            piece = (labels == k) & binary
+            distance = np.linalg.norm(img[piece].astype(np.float32) - bg[piece].astype(np.float32), axis=1)
+            within[k] = np.median(distance) >= PIECE_DISTANCE
     keep |= within
     keep[0] = False
     return binary & keep[labels]

@@ -219,14 +219,10 @@ class Tracker:
         boxes = [t.predict(frame)[1] for t in self.tracks if t.misses <= max_misses]
         return np.array(boxes).reshape(-1, 4)
 
-    def touching(self, frame: int, boxes: np.ndarray, pad: float = 0.1) -> np.ndarray:
-        """For each box (N, 4): how many confirmed tracks' predicted boxes it touches (two or more:
-        people close together in the image, even where the detector sees only one box)."""
-        return self.touched(frame, boxes, pad)[0].sum(axis=1)
-
     def touched(self, frame: int, boxes: np.ndarray, pad: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
-        """Which confirmed tracks' predicted boxes (grown by ``pad``) each box touches: (N, T)
-        bool, and those T predicted boxes (T, 4)."""
+        """Which confirmed tracks' predicted boxes (grown by ``pad``) each box (N, 4) touches: (N, T)
+        bool, and those T predicted boxes (T, 4). Touching two or more: people close together in
+        the image, even where the detector sees only one box."""
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         live = [t.predict(frame)[1] for t in self.tracks if t.confirmed and t.misses <= self.max_gap]
         pred = np.array(live, float).reshape(-1, 4)
