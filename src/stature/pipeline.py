@@ -533,11 +533,10 @@ def without_boxes_over_pairs(candidates: list[Candidate], reach: float = 0.1) ->
     """The candidates less the detector's boxes over two or more people (a silhouette with
     several heads) each of whose heads another candidate's one-headed silhouette holds, those
     side by side seen apart (``seen_apart``): the detector boxes a couple walking side by side
-    both as one, surely, and each, less surely. Left
-    in, the box over both crowded each into "occluded" (a rendered couple 0.6 m apart walking
-    towards the camera: neither measured); without it each is measured where their pixels are
-    apart (``seen_apart``). ``reach``: of the silhouette's width, how far outside it their heads
-    may lie."""
+    both as one, surely, and each, less surely. Left in, the box over both crowded each into
+    "occluded" (a rendered couple 0.6 m apart walking towards the camera: neither measured);
+    without it each is measured where their pixels are apart. ``reach``: of the silhouette's
+    width, how far outside it their heads may lie."""
     singles = [c for c in candidates if c.silhouette.heads == 1]
     out = []
     for c in candidates:
@@ -596,7 +595,7 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
         if apart[k] and len(predicted):
             theirs = box_iou(predicted, c.apart).max(axis=1) > APART_TRACK_IOU
             apart[k] = max((touched[k] & ~theirs).sum(), (by_tight[k] & ~theirs).sum()) < crowd[k]
-    for c, crowded in zip(candidates, np.maximum(touched.sum(axis=1), by_tight.sum(axis=1)) >= crowd):
+    for c, crowded in zip(candidates, np.maximum(touching, by_tight.sum(axis=1)) >= crowd):
         if crowded and c.reason != "cut by edge":
             c.reason = "occluded"  # two tracked people meet here: their pixels may merge
             c.beside = 0  # (people side by side meeting a third: as any crowd)
