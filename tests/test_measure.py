@@ -209,7 +209,8 @@ def test_sole_under_head_moves_the_lowest_point_away_by_the_shoe_reach():
     lowest = cam.project(np.c_[ground, [0.0]])
     towards = np.array([[0.0, -1.2]])  # walking straight at the camera: the toes reach furthest
     across = np.array([[1.2, 0.0]])
-    for heading, reach in ((towards, (0.0325 + 0.082) * 1.75), (across, 0.029 * 1.75)):
+    # across: the nearer foot's side edge, off the line of walk by 2/3 of half a step width (0.02 H)
+    for heading, reach in ((towards, (0.0325 + 0.082) * 1.75), (across, (0.029 + 0.02) * 1.75)):
         sole = meter.sole_under_head(lowest, heading, np.array([1.75]))
         moved = cam.ground_points(sole)[0, :2]
         away = (ground[0] - cam.center[:2]) / np.linalg.norm(ground[0] - cam.center[:2])
@@ -290,6 +291,35 @@ def test_a_person_who_stood_against_a_guess_and_then_walked_is_measured_as_they_
     from stature.result import measured_against_a_guess
 
     assert measured_against_a_guess(people) == {2}  # every height a guess: keeps no one off who sets off
+
+
+def test_frames_of_two_people_entering_merged_are_dropped_not_a_persons_right_minority():
+    """A walker enters the view one step in front of another: the silhouette holds the other's head
+    and his soles, 1.98-2.17 m for 1.661 m (fresh rendered seed 43), for his first used frames; the
+    rest read 1.62-1.68 m. Those first frames are dropped, and their rows marked. A man read 1.52 m
+    in most frames (head lost to the background) and right in a few (1.72-1.80 m) keeps them."""
+    from stature.result import summarise_people, without_merged_frames
+
+    def record(heights):
+        rec = PersonRecord()
+        for f, h in enumerate(heights):
+            rec.add(FrameRow(f, np.array([0.0, 0, 10, 40]), np.zeros(2), np.zeros(2), h, True, "", 0.01, 0.001,
+                             score=0.9, speed_mps=1.3))
+        return rec
+
+    rng = np.random.default_rng(7)
+    walk = 1.661 - 0.04 * (1 + np.cos(2 * np.pi * np.arange(21) / 10.5)) / 2 + 0.005 * rng.standard_normal(21)
+    entering = record([2.12, 2.12, 2.14, 2.15, 2.17, 1.98] + list(walk))
+    read_short = record(list(1.52 + 0.02 * rng.standard_normal(20)) + [1.72, 1.74, 1.78, 1.79, 1.80, 1.79, 1.80])
+    people = {1: without_merged_frames(entering, min_used=5), 2: without_merged_frames(read_short, min_used=5)}
+    assert list(people[1].frames) == list(range(6, 27)) and people[1].not_used == {"implausible": 6}
+    assert [used for _, _, _, used, _ in people[1].rows][:7] == [False] * 6 + [True]
+    assert len(entering.frames) == 27  # the record itself is left as it was
+    assert people[2] is read_short
+    out = {p["id"]: p for p in summarise_people(people, {1: [1], 2: [2]}, 25.0, min_seen=5, min_used=5)}
+    assert abs(out[1]["height_m"] - 1.661) < 0.01
+    before = summarise_people({1: entering}, {1: [1]}, 25.0, min_seen=5, min_used=5)[0]["height_m"]
+    assert before > 1.70
 
 
 def test_one_in_front_and_beyond_the_others_reach_is_clear():

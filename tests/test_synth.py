@@ -195,6 +195,22 @@ def test_walker_heights_soles_and_gait():
     assert abs(head_top(still)[2] - 1.80) < 1e-9
 
 
+def test_walker_feet_move_over_the_ground_without_jumps():
+    # a swing foot goes one stride over the ground, from rest to rest, landing where its stance
+    # starts (it overshot by 0.4 of a stride and jumped back at heel strike: 0.43 m at 1.8 m tall)
+    from stature.synth_body import STRIDE, GaitState, body_ellipsoids, random_outfit
+
+    outfit = random_outfit(np.random.default_rng(0))
+    step = 0.01  # metres walked between poses
+    feet = []
+    for k in range(int(2 * STRIDE * 1.80 / step)):
+        state = GaitState((0.0, 5.0 + k * step), 0.0, True, distance_m=k * step)  # heading +y
+        feet.append([e.center[:2] for e in body_ellipsoids(1.80, outfit, state) if e.part == "shoe"])
+    moves = np.linalg.norm(np.diff(np.array(feet), axis=0), axis=2)
+    assert moves.max() < 4 * step  # the swing's peak speed: 3.75 times the walker's
+    assert np.median(moves) < 0.3 * step  # each foot rests on the ground most of the time
+
+
 def test_people_truth_flags_occlusion_and_edges():
     cam = Camera.from_pose((320, 240), 300, 1.7, 6.0)
     scene = _people_scene(cam, [synth.crossing(cam, 1.7, 5.0, speed_mps=2.5),
@@ -296,7 +312,7 @@ def test_props_occlude_people_behind_them_only():
         if behind:
             assert changed == 0.0  # every post pixel stays the post
             assert person[y0:y1 + 1, x0:x1 + 1].sum() > 200  # and the person is there around it
-            assert p["occluded"] and 0.03 < p["prop_occluded_fraction"] < 0.5
+            assert p["occluded"] and 0.03 < p["prop_occluded_fraction"] < 0.75  # part of them (0.51 at frame 50)
             assert p["visible_fraction"] == pytest.approx(p["in_frame_fraction"] - p["prop_occluded_fraction"], abs=1e-3)
         else:
             assert changed > 0.9  # the person hides the post

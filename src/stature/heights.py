@@ -25,12 +25,19 @@ PLAUSIBLE_M = (0.4, 2.6)  # a per-frame height outside this is a failed measurem
 # (fractions of the standing height H, shoe included: length 0.164 H, breadth 0.058 H, anthropometry
 # after Drillis & Contini) whose centre lies FOOT_AHEAD forward of the point under the head at
 # mid-stance (the heel 0.3 of the shoe's length behind it). Its edge towards the camera is
-# ``ahead cos(t) + sqrt((half_length cos(t))^2 + (half_breadth sin(t))^2)`` beyond that point,
-# t the angle between the person's heading and the direction to the camera (side steps put the
-# stance foot alternately nearer and farther by the step width; that averages out).
+# ``ahead cos(t) + side |sin(t)| + sqrt((half_length cos(t))^2 + (half_breadth sin(t))^2)``
+# beyond that point, t the angle between the person's heading and the direction to the camera.
+# ``side``: a walker's feet land half the step width either side of their line of walk (step
+# width about 0.1 m, 0.06 H), and the lowest point is mostly the nearer foot's: on the ground in
+# its stance and at double support, while the farther foot is lowest only while the nearer one is
+# lifted in its swing. FOOT_SIDE is that half step width times the 2/3 of the frames in which the
+# nearer foot is lowest (rendered walkers, whose feet are 0.045 H off their line: 0.03 H in all,
+# 0.06 H with the breadth). Without it, rendered walkers crossing the view of a camera 4 m up,
+# tilted 20 deg, 7 m off, read +1.5 cm.
 FOOT_HALF_LENGTH = 0.082
 FOOT_HALF_BREADTH = 0.029
 FOOT_AHEAD = 0.0325
+FOOT_SIDE = 0.02
 WALKING_MPS = 0.3  # slower: standing, taken to face the camera
 # ... and how far off that model may put the point under the head (1 sigma, metres on the ground,
 # the same in every frame of a person: a foot that reaches further, a person facing aside). How much
@@ -102,7 +109,8 @@ class HeightMeter:
         cos_t = _towards_camera(heading_xy, away, standing=1.0)
         sin_t = np.sqrt(np.clip(1 - cos_t ** 2, 0, 1))
         H = np.clip(np.nan_to_num(np.asarray(height_m, float), nan=1.7), 1.0, 2.2)
-        reach = H * (FOOT_AHEAD * cos_t + np.hypot(FOOT_HALF_LENGTH * cos_t, FOOT_HALF_BREADTH * sin_t))
+        reach = H * (FOOT_AHEAD * cos_t + FOOT_SIDE * sin_t
+                     + np.hypot(FOOT_HALF_LENGTH * cos_t, FOOT_HALF_BREADTH * sin_t))
         moved = ground + reach[:, None] * away
         out = self.camera.project(np.c_[moved, np.zeros(len(moved))])
         return np.where(np.isfinite(ground), out, sole_px)

@@ -36,7 +36,8 @@ from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import background_and_unseen, enlarge_boxes, is_ghost, make_motion, noise_variance, same_light
 from .result import (FrameRow, Recorder, build_result, fragment_heights, is_fragment, is_still_phantom,
-                     join_fragments, measured_against_a_guess, summarise_people, untangle_pairs)
+                     join_fragments, measured_against_a_guess, summarise_people, untangle_pairs,
+                     without_merged_frames)
 from .silhouette import EDGE_MARGIN_PX, locate_person, seen_apart  # (cut at the top: a box within the edge margin of the top row)
 from .tracker import Tracker, box_iou, overlap_ratio, torso_colours
 from .video import VideoSource
@@ -243,12 +244,14 @@ class HeightMeasurer:
         joined = {later: first for later, first in joined.items()
                   if not is_still_phantom(self.recorder.people.get(later), opts.confirm_score)}
         records, tracks = join_fragments(self.recorder.people, joined)
+        records = {pid: without_merged_frames(rec, opts.min_used) for pid, rec in records.items()}
         people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score,
                                   min_used=opts.min_used)
         again = still_duplicates(people, records, self.meter, max_gap=round(opts.join_gap_s * span))
         if again:  # the same person standing still, tracked twice: one record, summarised again
             track_ids = {p["id"]: p["track_ids"] for p in people}
             records, merged = join_fragments(records, again)
+            records = {pid: without_merged_frames(rec, opts.min_used) for pid, rec in records.items()}
             tracks = {pid: [t for k in ids for t in track_ids.get(k, [k])] for pid, ids in merged.items()}
             people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score,
                                       min_used=opts.min_used)
@@ -271,9 +274,9 @@ class HeightMeasurer:
         record = self.recorder.people.get(person_id)
         if record is None:
             return None
+        record = without_merged_frames(record, self.opts.min_used, mark_rows=False)
         entries = summarise_people({person_id: record}, {person_id: [person_id]}, self.fps, min_seen=self.min_seen,
-                                   min_used=self.opts.min_used,
-                                   min_score=self.opts.confirm_score)
+                                   min_used=self.opts.min_used, min_score=self.opts.confirm_score)
         return entries[0] if entries and entries[0]["height_m"] is not None else None
 
     @property
@@ -459,6 +462,13 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
 
 NEAR_PAD = 0.1  # boxes grown by this share that overlap are near each other (as in Tracker.touched)
 APART_TRACK_IOU = 0.3  # a track predicted over a neighbour seen apart (IoU over this) is that neighbour's
+# A track missed for more frames in a row than this keeps no one seen apart from being measured:
+# its predicted box has drifted from its person, or it is a stale double of someone now tracked
+# afresh (rendered couple walking towards the camera: the smaller one's old track, its box the
+# size it had 2 m farther, coasted beside her new one and kept her "occluded" for 20 frames on
+# end; she was not measured). Tracking still counts it (crowding anyone it touches as before:
+# counted there too, vtest.avi lost 2 of its 101 matched people, the CCTV stand-in 2 of 82)
+APART_MAX_MISSES = 5
 
 
 PAIR_MEMORY = 25  # a track whose last so many candidates ...
@@ -591,10 +601,13 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     # (seen_apart: their own tracks do not crowd them either). They are tracked as the others
     # ("occluded": from the detector's box, wide gates) and measured
     apart = np.array([c.reason in ("", "occluded") and len(c.apart) > 0 for c in candidates])
+    if apart.any():
+        recent, recent_pred = tracker.touched(index, boxes, max_misses=APART_MAX_MISSES)
+        recent_tight = tracker.touched(index, tight, max_misses=APART_MAX_MISSES)[0]
     for k, c in enumerate(candidates):
-        if apart[k] and len(predicted):
-            theirs = box_iou(predicted, c.apart).max(axis=1) > APART_TRACK_IOU
-            apart[k] = max((touched[k] & ~theirs).sum(), (by_tight[k] & ~theirs).sum()) < crowd[k]
+        if apart[k] and len(recent_pred):
+            theirs = box_iou(recent_pred, c.apart).max(axis=1) > APART_TRACK_IOU
+            apart[k] = max((recent[k] & ~theirs).sum(), (recent_tight[k] & ~theirs).sum()) < crowd[k]
     for c, crowded in zip(candidates, np.maximum(touching, by_tight.sum(axis=1)) >= crowd):
         if crowded and c.reason != "cut by edge":
             c.reason = "occluded"  # two tracked people meet here: their pixels may merge

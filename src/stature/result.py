@@ -180,6 +180,17 @@ class RowLog:
             yield (frame, [round(v, 1) for v in self.boxes[4 * k:4 * k + 4]], None if h != h else h,
                    bool(self.used[k]), self._reasons[self.codes[k]])
 
+    def with_not_used(self, frames, reason: str) -> "RowLog":
+        """A copy with the rows of ``frames`` marked not used, for ``reason``, their height cleared."""
+        if reason not in self._reasons:
+            self._reasons.append(reason)
+        out = copy.deepcopy(self)
+        marked = set(int(f) for f in frames)
+        for k, frame in enumerate(out.frames):
+            if frame in marked and out.used[k]:
+                out.used[k], out.heights[k], out.codes[k] = False, float("nan"), self._reasons.index(reason)
+        return out
+
     def __iadd__(self, other: "RowLog") -> "RowLog":
         self.frames += other.frames
         self.boxes += other.boxes
@@ -466,6 +477,63 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
     return out
 
 
+# Two people one a step behind the other, seen as one silhouette (the head of the one behind, the
+# soles of the one in front), read decimetres taller than either; while they enter together the
+# online check (PersonRecord.check) has no good frames yet to hold them against. Fresh rendered
+# seed 43: a 1.661 m walker's first 6 used frames read 1.98-2.17 m, his 21 others 1.62-1.68 m,
+# and his standing height came out 1.825 m. Decimetres above the rest alone do not tell a merge:
+# a person read short in most frames (head or legs lost to the background) reads right in the
+# few others, as much above (CCTV stand-in: 1.72-1.80 m frames of a 1.817 m man over 1.52 m
+# ones). So a run of frames (one after another among the used ones) over MERGED_ABOVE_M above the
+# person's median is dropped where some of it reads taller than people are (MAX_STANDING_M).
+MERGED_ABOVE_M = 0.15
+MERGED_MAX_SHARE = 0.4
+
+
+def without_merged_frames(record: PersonRecord, min_used: int, above_m: float = MERGED_ABOVE_M,
+                          max_share: float = MERGED_MAX_SHARE, mark_rows: bool = True) -> PersonRecord:
+    """The record without runs of used frames that read over ``above_m`` above the person's median
+    height, some of them over MAX_STANDING_M, where those are at most ``max_share`` of the used
+    frames (two people merged, see above); their rows are marked not used ("implausible"), unless
+    not ``mark_rows`` (a running summary, which needs no rows). The
+    frames judged are those the height will come from (:func:`seen_empty_only`): a person standing
+    from the start, read short against the painted-in background, is right only where they walk."""
+    basis = seen_empty_only(record, min_used)
+    order = np.argsort(np.asarray(basis.frames), kind="stable")
+    heights = np.asarray(basis.heights, float)[order]
+    if not len(heights):
+        return record
+    high = heights > float(np.median(heights)) + above_m
+    merged = np.zeros(len(heights), bool)
+    edges = np.flatnonzero(np.diff(np.r_[0, high.astype(int), 0]))
+    for a, b in zip(edges[::2], edges[1::2]):  # runs of high frames, one after another
+        if heights[a:b].max() > MAX_STANDING_M:
+            merged[a:b] = True
+    if not merged.any() or merged.sum() > max_share * len(heights):
+        return record
+    drop = {basis.frames[k] for k in order[merged]}
+    return _with_used_frames(record, np.array([k for k, f in enumerate(record.frames) if f not in drop], int),
+                             "implausible", mark_rows)
+
+
+def _with_used_frames(record: PersonRecord, keep: np.ndarray, reason: str | None = None,
+                      mark_rows: bool = True) -> PersonRecord:
+    """A copy of ``record`` with only its used frames at positions ``keep``; with a ``reason`` the
+    others are counted in ``not_used`` for it, and their rows marked so (with ``mark_rows``)."""
+    out = replace(record)
+    dropped = sorted(set(record.frames) - {record.frames[k] for k in keep})
+    for name in ("frames", "heights", "m_per_px", "calibration_sigma", "speeds", "ground_m", "dh_per_m", "along",
+                 "box_ratios", "guessed"):
+        values = getattr(record, name)
+        setattr(out, name, array(values.typecode, (values[k] for k in keep)))
+    if reason and dropped:
+        out.not_used = dict(record.not_used)
+        out.not_used[reason] = out.not_used.get(reason, 0) + len(dropped)
+        if mark_rows:
+            out.rows = record.rows.with_not_used(dropped, reason)
+    return out
+
+
 def seen_empty_only(record: PersonRecord, min_used: int) -> PersonRecord:
     """The record with only its used frames located against background that was seen empty,
     where it also has frames located against a guess and enough of the former to measure by
@@ -475,13 +543,7 @@ def seen_empty_only(record: PersonRecord, min_used: int) -> PersonRecord:
     guessed = record.against_a_guess
     if not guessed.any() or not measurable(int((~guessed).sum()), record.seen, min_used):
         return record
-    keep = np.flatnonzero(~guessed)
-    out = replace(record)
-    for name in ("frames", "heights", "m_per_px", "calibration_sigma", "speeds", "ground_m", "dh_per_m", "along",
-                 "box_ratios", "guessed"):
-        values = getattr(record, name)
-        setattr(out, name, array(values.typecode, (values[k] for k in keep)))
-    return out
+    return _with_used_frames(record, np.flatnonzero(~guessed))
 
 
 def build_result(video: str, frames: int, fps: float, image_size, method: str, rule: str | None, motion: str,

@@ -150,7 +150,9 @@ def _foot_track(c: float, stride: float) -> tuple[float, float, float]:
         return rel, 0.0, pitch
     s = (phi - STANCE) / (1 - STANCE)
     sm = s * s * (3 - 2 * s)
-    rel = -0.3 * stride + sm * stride
+    # the foot moves one stride over the ground, at rest when it lifts off and when it lands,
+    # while the pelvis moves on (1 - STANCE) of a stride: it lands 0.3 stride ahead of the pelvis
+    rel = -0.3 * stride + (sm - (1 - STANCE) * s) * stride
     lift = 0.07 * math.sin(math.pi * s) ** 1.5
     pitch = math.radians(32) * (1 - s) ** 2 - math.radians(14) * s ** 2
     return rel, lift, pitch

@@ -219,12 +219,15 @@ class Tracker:
         boxes = [t.predict(frame)[1] for t in self.tracks if t.misses <= max_misses]
         return np.array(boxes).reshape(-1, 4)
 
-    def touched(self, frame: int, boxes: np.ndarray, pad: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    def touched(self, frame: int, boxes: np.ndarray, pad: float = 0.1,
+                max_misses: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Which confirmed tracks' predicted boxes (grown by ``pad``) each box (N, 4) touches: (N, T)
         bool, and those T predicted boxes (T, 4). Touching two or more: people close together in
-        the image, even where the detector sees only one box."""
+        the image, even where the detector sees only one box. Only tracks missed at most
+        ``max_misses`` frames in a row count (default: all that coast)."""
         boxes = np.asarray(boxes, float).reshape(-1, 4)
-        live = [t.predict(frame)[1] for t in self.tracks if t.confirmed and t.misses <= self.max_gap]
+        most = self.max_gap if max_misses is None else min(self.max_gap, max_misses)
+        live = [t.predict(frame)[1] for t in self.tracks if t.confirmed and t.misses <= most]
         pred = np.array(live, float).reshape(-1, 4)
         if not len(pred) or not len(boxes):
             return np.zeros((len(boxes), len(pred)), bool), pred
