@@ -494,10 +494,10 @@ def without_merged_frames(record: PersonRecord, min_used: int, above_m: float = 
                           max_share: float = MERGED_MAX_SHARE, mark_rows: bool = True) -> PersonRecord:
     """The record without runs of used frames that read over ``above_m`` above the person's median
     height, some of them over MAX_STANDING_M, where those are at most ``max_share`` of the used
-    frames (two people merged, see above); their rows are marked not used ("implausible"), unless
-    not ``mark_rows`` (a running summary, which needs no rows). The
-    frames judged are those the height will come from (:func:`seen_empty_only`): a person standing
-    from the start, read short against the painted-in background, is right only where they walk."""
+    frames (two people merged, see above); their rows are marked not used ("implausible") with
+    ``mark_rows`` (a running summary needs no rows). The frames judged are those the height will
+    come from (:func:`seen_empty_only`): a person standing from the start, read short against the
+    painted-in background, is right only where they walk."""
     basis = seen_empty_only(record, min_used)
     order = np.argsort(np.asarray(basis.frames), kind="stable")
     heights = np.asarray(basis.heights, float)[order]
