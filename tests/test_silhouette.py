@@ -368,3 +368,21 @@ def test_a_lamp_posts_flicker_below_the_feet_is_not_the_persons():
             assert sole_err > 1.5  # the piece is the person's: it pulls the sole line down
         else:
             assert abs(sole_err) < 1.0  # (with the piece: 2.35 px low)
+
+
+def test_pixels_touching_the_box_core_by_a_speck_are_no_person():
+    """Only a speck of the region's foreground in the detector box's core, the rest beside the box
+    (a CCTV stand-in frame: one pixel of a neighbour's body, bridged): no person pixels, None. An
+    empty mask crashed the feet's rejoining further on (IndexError; met while trying a taller
+    region under the box in session 18)."""
+    from stature.silhouette import _person_components
+
+    binary = np.zeros((111, 41), bool)
+    binary[15:111, 0:13] = True  # someone beside the box ...
+    binary[14, 13] = True  # ... whose pixels, bridged, reach one pixel into its core
+    img = np.full((111, 41, 3), 200, np.uint8)
+    bg = np.full((111, 41, 3), 90, np.uint8)
+    assert _person_components(binary, (14, 15, 28, 64), (7, 7, 36, 78), img, bg) is None
+    binary[20:70, 16:26] = True  # a body in the core: that is the person
+    kept = _person_components(binary, (14, 15, 28, 64), (7, 7, 36, 78), img, bg)
+    assert kept is not None and kept[20:70, 16:26].all() and not kept[15:111, 0:10].any()

@@ -343,7 +343,8 @@ def _person_components(binary: np.ndarray, core, box, img: np.ndarray | None = N
             within[k] = np.median(distance) >= PIECE_DISTANCE
     keep |= within
     keep[0] = False
-    return binary & keep[labels]
+    kept = binary & keep[labels]
+    return kept if kept.any() else None  # only a speck of a neighbour reached into the core: no person
 
 
 HEAD_GAP = 0.15  # a head cut off the body by a face that matched the background: gap (of the box's height) ...
