@@ -592,7 +592,7 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     tight = np.array([c.silhouette.box for c in candidates])
     beside = np.array([c.beside > 0 for c in candidates])
     paired = beside | np.array([c.silhouette.heads > 1 for c in candidates])
-    touched, predicted = tracker.touched(index, boxes)
+    touched = tracker.touched(index, boxes)[0]
     touching = touched.sum(axis=1)
     starts = ~(beside & (touching >= 2))  # the second of a pair tracked as two starts no third
     crowd = np.where(beside, 3, 2)  # people side by side touch their own track and the other's
