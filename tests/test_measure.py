@@ -56,6 +56,8 @@ def test_result_and_csv_contracts(metric_run):
     for key in ("video", "frames", "method", "people", "per_frame"):
         assert key in result
     assert result["method"] == "metric" and result["frames"] == 75
+    # the container's 25 fps stands: the walker crosses at 1.6 m/s, 20 fps would be 1.3
+    assert result["fps"] == 25.0 and result["fps_source"] == "container" and 18 < result["fps_from_walkers"] < 23
     ids = {p["id"] for p in result["people"]}
     for p in result["people"]:
         for key in ("id", "height_m", "interval_m", "first_frame", "last_frame", "frames"):
@@ -163,6 +165,32 @@ def test_a_folder_of_the_frames_measures_as_the_video(scene_media, metric_run, t
     assert result["fps"] == expected["fps"] and result["frames"] == expected["frames"]
     assert [(p["id"], round(p["height_m"], 6)) for p in result["people"]] == \
         [(p["id"], round(p["height_m"], 6)) for p in expected["people"]]
+
+
+@pytest.mark.slow
+def test_a_folder_of_frames_at_an_unknown_rate_is_measured_at_the_walkers_rate(scene_media, tmp_path, capsys):
+    """Every 2nd frame of the 25 fps video as images, no rate given: 25 fps is assumed, the walker
+    then crosses at 3.2 m/s, so the folder is measured again at the rate where he walks 1.3 m/s
+    (the real rate is 12.5; he walks 1.6 m/s)."""
+    import cv2
+
+    from stature.video import VideoSource
+
+    scene, path, truth = scene_media
+    (tmp_path / "frames").mkdir()
+    for i, frame in VideoSource(path).frames():
+        if i % 2 == 0:
+            cv2.imwrite(str(tmp_path / "frames" / f"{i:05d}.png"), frame)
+    cal, out = tmp_path / "CAL.json", tmp_path / "RESULT.json"
+    Calibration(scene.image_size, camera=scene.camera).save(str(cal))
+    assert main(["measure", str(tmp_path / "frames"), "-c", str(cal), "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "assuming 25 frames per second" in err and "measuring again at" in err
+    result = json.loads(out.read_text())
+    assert result["fps_source"] == "walkers" and result["fps_read"] == 25.0
+    assert 8.0 < result["fps"] < 12.5, result["fps"]
+    walkers = [p for p in result["people"] if p["mode"] == "walking"]
+    assert len(walkers) == 1 and abs(walkers[0]["height_m"] - 1.76) < 0.02, walkers
 
 
 # ---------------------------------------------------------------------- refused inputs

@@ -29,6 +29,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from . import frame_rate
 from .appearance import describe
 from .calibration import Calibration
 from .candidates import Candidate, detector_tiles, motion_blobs, start_detecting
@@ -107,12 +108,36 @@ def measure_video(video_path: str, calibration: Calibration, options: MeasureOpt
                   progress=None, fps: float | None = None) -> dict:
     """Measure every person in the video (a file, or a folder of its frames as images); returns
     RESULT.json's content (see result.py). ``fps``: the frame rate, where the container's is wrong
-    or missing (a folder of images: 25 unless given)."""
+    or missing (a folder of images: 25 unless given). A rate not given is checked against how fast
+    the people walk (``frame_rate``): far off, the video is measured again at the walkers' rate
+    (``fps_source`` "walkers" in the result)."""
     opts = options or MeasureOptions()
     source = VideoSource(video_path, fps=fps)
-    if source.fps_assumed and not quiet:
+    how = "given" if fps is not None else "assumed" if source.fps_assumed else "container"
+    if how == "assumed" and not quiet:
         print(f"stature: {video_path} is a folder of images: assuming {source.info.fps:g} frames per second "
               "(give the real rate with --fps)", file=sys.stderr)
+    measurer = _measure_source(source, calibration, opts, csv_path, annotated_path, quiet, progress)
+    estimate = measurer.frame_rate_from_walkers()
+    rate = frame_rate.to_measure_at(source.info.fps, how, estimate)
+    if rate is not None:
+        if not quiet:
+            print(f"stature: at {source.info.fps:g} frames per second the people walk {estimate.median_speed_mps:.2f} m/s: "
+                  f"measuring again at {rate:g}, where they walk {frame_rate.TYPICAL_WALK_MPS:g} m/s "
+                  "(give the real rate with --fps)", file=sys.stderr)
+        measurer = _measure_source(VideoSource(video_path, fps=rate), calibration, opts, csv_path, annotated_path,
+                                   quiet, progress)
+        how = "walkers"
+    result = measurer.result(str(video_path))
+    result["fps_source"] = how
+    result["fps_read"] = source.info.fps
+    result["fps_from_walkers"] = None if estimate is None else round(estimate.fps, 2)
+    return result
+
+
+def _measure_source(source: VideoSource, calibration: Calibration, opts: MeasureOptions, csv_path: str | None,
+                    annotated_path: str | None, quiet: bool, progress) -> "HeightMeasurer":
+    """One pass over the video: the measurer with every frame pushed through it, outputs closed."""
     measurer = HeightMeasurer(calibration, source.info.size, source.info.fps, opts, csv_path=csv_path)
     annotator = _annotator(annotated_path, source.info.size, source.info.fps)
     ok = False
@@ -127,7 +152,7 @@ def measure_video(video_path: str, calibration: Calibration, options: MeasureOpt
         measurer.close(ok)
         if annotator:
             annotator.close(ok)
-    return measurer.result(str(video_path))
+    return measurer
 
 
 class HeightMeasurer:
@@ -267,6 +292,13 @@ class HeightMeasurer:
                             self.meter.rule if self.meter.method == "rule" else None, opts.motion, measured, records,
                             self.timer.per_frame_ms(self.n_frames), unmeasured=unmeasured,
                             max_gap=max(self.tracker.max_gap, round(opts.join_gap_s * span)))
+
+    def frame_rate_from_walkers(self) -> "frame_rate.WalkersRate | None":
+        """The frame rate at which the tracks that walk walk typically fast (``frame_rate``);
+        None without a camera (speeds need ground metres) or a walking track."""
+        if self.meter.camera is None:
+            return None
+        return frame_rate.from_walkers([rec.speeds for rec in self.recorder.people.values()], self.fps)
 
     def person_now(self, person_id: int) -> dict | None:
         """A confirmed person's summary so far (as in RESULT.json's people, this track alone);

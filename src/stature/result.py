@@ -16,7 +16,12 @@ RESULT.json (keys other tools rely on; more may be added)::
                     "box_ratio" where their pixels spanned far more or less than the detector's
                     boxes (median head-to-sole length / box height): not their own pixels;
                     "implausible_m" where the height read over MAX_STANDING_M: merged people],
-     "frames_not_used": {reason: count}, "timing_ms": {stage: mean ms per frame}}
+     "frames_not_used": {reason: count}, "timing_ms": {stage: mean ms per frame},
+     "fps_source" ("given", "container", "assumed": a folder of images, 25 fps, or "walkers": the
+                   rate read was far from the walkers' and the video was measured again at theirs),
+     "fps_read" (the rate given, the container's or the one assumed),
+     "fps_from_walkers" (the rate at which the walking people walk 1.3 m/s; null without a camera
+                         or a walker; see frame_rate.py)}  (these three from measure_video)
 
 Reasons a person's frame is not used: ``cut by edge``, ``out of calibrated range``,
 ``occluded``, ``not upright``, ``implausible`` (a failed measurement); and in ``per_frame`` only,
