@@ -59,6 +59,27 @@ def test_store_marks_jobs_left_running_as_failed(tmp_path):
     assert store.get(queued)["status"] == "queued"
 
 
+def test_a_measurement_measured_again_at_the_walkers_rate_says_so(tmp_path):
+    from stature.web.app import create_app
+
+    app = create_app(str(tmp_path / "data"), start_jobs=False)
+    store = app.extensions["stature"].store
+    job_id = new_job_id()
+    os.makedirs(store.job_dir(job_id))
+    store.add(job_id, "measurement", {"motion": "mog2"}, upload_name="frames.mp4", calibration_id="")
+    result = {"video": "frames.mp4", "frames": 10, "fps": 9.4, "fps_source": "walkers", "fps_read": 25.0,
+              "fps_from_walkers": 9.41, "method": "metric", "people": [], "per_frame": [], "unmeasured": []}
+    assert store.finish(job_id, "done", result=result)
+    page = app.test_client().get(f"/measurements/{job_id}").get_data(as_text=True)
+    assert 'id="fps-note"' in page and "Measured at 9.4 fps" in page and "25.0 fps read" in page
+    result.update(fps=25.0, fps_source="container")
+    other = new_job_id()
+    os.makedirs(store.job_dir(other))
+    store.add(other, "measurement", {"motion": "mog2"}, upload_name="v.mp4", calibration_id="")
+    assert store.finish(other, "done", result=result)
+    assert 'id="fps-note"' not in app.test_client().get(f"/measurements/{other}").get_data(as_text=True)
+
+
 # --------------------------------------------------------------------- one server for the fast tests
 def _tiny_video(path: str, frames: int = 8) -> bytes:
     writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"MJPG"), 10, (96, 64))
