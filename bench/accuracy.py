@@ -112,6 +112,9 @@ def main(argv=None) -> int:
             t0 = time.perf_counter()
             result = measure_video(media["people"], cal, MeasureOptions(method=m))
             speed[m] = result["frames"] / (time.perf_counter() - t0)
+            if result.get("fps_source") == "walkers":  # measured twice: the rendered rate was taken for wrong
+                print(f"{scene.name:34s} {m}: measured again at the walkers' {result['fps']:g} fps "
+                      f"(rendered at {result['fps_read']:g})")
             per_method[m] = score_result(result, truth)
             scores[m].append(per_method[m])
         for i, t in enumerate(truth["people"]):

@@ -323,6 +323,8 @@ def main(argv=None) -> int:
             result = measure_video(video, Calibration(tuple(truth["image_size"]), camera=camera),
                                    MeasureOptions(method="metric"))
             note = f"measured at {result['frames'] / (time.perf_counter() - t0):.1f} fps"
+            if result.get("fps_source") == "walkers":
+                note += f"; measured again at the walkers' {result['fps']:g} fps (rendered at {result['fps_read']:g})"
             write_json_atomic(kept, result)
         s = score(result, truth)
         print(report(name, s) + f"\n  ({note})")

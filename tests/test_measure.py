@@ -351,7 +351,7 @@ def test_frames_of_two_people_entering_merged_are_dropped_not_a_persons_right_mi
 
 
 def test_one_in_front_and_beyond_the_others_reach_is_clear():
-    from stature.pipeline import clear_in_front
+    from stature.crowding import clear_in_front
     from stature.silhouette import Silhouette
 
     front = Silhouette(np.array([100.0, 100.0]), np.array([100.0, 300.0]), np.array([70.0, 100, 130, 300]), 200.0,
@@ -574,7 +574,7 @@ def test_two_detector_boxes_on_one_person_are_one_candidate():
     """The detector's second box on one walker (shifted half a body sideways) finds the same
     silhouette: one candidate stays (the surer). A merged pair (two heads) keeps both boxes."""
     from stature.candidates import Candidate
-    from stature.pipeline import one_per_silhouette
+    from stature.crowding import one_per_silhouette
     from stature.silhouette import Silhouette
 
     def sil(head_x, splits=()):

@@ -290,7 +290,7 @@ def test_people_side_by_side_in_one_box_are_split_into_one_each():
     one candidate per head, each with its own head top and sole (within a pixel), tracked but not
     measured; over no such track the box stays one candidate."""
     from stature.candidates import Candidate
-    from stature.pipeline import split_pairs
+    from stature.crowding import split_pairs
 
     class Upright:
         def up(self, point):
