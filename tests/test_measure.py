@@ -307,7 +307,7 @@ def test_a_person_who_stood_against_a_guess_and_then_walked_is_measured_as_they_
         for f in range(n_guessed + n_seen):
             guessed = f < n_guessed
             rec.add(FrameRow(f, np.array([0.0, 0, 10, 40]), np.zeros(2), np.zeros(2), 1.40 if guessed else 1.80, True,
-                             "", 0.01, 0.001, score=0.9, guessed=guessed))
+                             "", 0.01, 0.001, score=0.9, box_ratio=1.0, guessed=guessed))
         return rec
 
     people = {1: record(60, 30), 2: record(60, 0), 3: record(60, 4)}
@@ -319,6 +319,34 @@ def test_a_person_who_stood_against_a_guess_and_then_walked_is_measured_as_they_
     from stature.result import measured_against_a_guess
 
     assert measured_against_a_guess(people) == {2}  # every height a guess: keeps no one off who sets off
+
+
+def test_frames_against_a_guess_without_a_detector_box_that_disagree_with_the_boxed_ones_give_no_height():
+    """Where the background behind a person was never seen and no detector box was on them,
+    nothing says where they end: a still man whose trousers GrabCut left to the pavers read 1.29 m
+    in 146 such frames (CCTV stand-in) and 1.73 m in the frames the detector boxed him. Those
+    frames do not count; too few others, no height. Such frames that agree with the boxed ones
+    count (a still man at the frame's edge, boxed in 3 of 63 frames), and so do frames without a
+    detector box against background seen empty (a walker the detector missed)."""
+    from stature.result import summarise_people
+
+    def record(n_unboxed, n_boxed, guessed=True, h_unboxed=1.29):
+        rec = PersonRecord()
+        for f in range(n_unboxed + n_boxed):
+            boxed = f >= n_unboxed
+            rec.add(FrameRow(f, np.array([0.0, 0, 10, 40]), np.zeros(2), np.zeros(2), 1.73 if boxed else h_unboxed,
+                             True, "", 0.01, 0.001, score=0.9, box_ratio=1.0 if boxed else float("nan"),
+                             guessed=guessed))
+        return rec
+
+    people = {1: record(146, 5), 2: record(146, 30), 3: record(60, 3, h_unboxed=1.74),
+              4: record(60, 0, guessed=False, h_unboxed=1.80), 5: record(60, 2)}
+    out = {p["id"]: p for p in summarise_people(people, {k: [k] for k in people}, 25.0, min_seen=5, min_used=6)}
+    assert out[1]["height_m"] is None and out[1]["frames"] == 5
+    assert abs(out[2]["height_m"] - 1.73) < 0.005 and out[2]["frames"] == 30
+    assert abs(out[3]["height_m"] - 1.74) < 0.01 and out[3]["frames"] == 63
+    assert abs(out[4]["height_m"] - 1.80) < 0.005 and out[4]["frames"] == 60
+    assert abs(out[5]["height_m"] - 1.29) < 0.05 and out[5]["frames"] == 62  # 2 boxed frames: too few to judge
 
 
 def test_frames_of_two_people_entering_merged_are_dropped_not_a_persons_right_minority():
@@ -518,6 +546,27 @@ def test_a_height_taller_than_people_are_gives_none():
     assert out[2]["height_m"] is None and out[2]["implausible_m"] == pytest.approx(2.56, abs=0.02)
     assert out[3]["height_m"] is None and out[3]["implausible_m"] == pytest.approx(2.121, abs=0.02)
     assert out[2]["implausible_m"] > MAX_STANDING_M
+
+
+def test_someone_mostly_hidden_who_reads_over_two_metres_gives_none():
+    """A 1.617 m walker among others, usable in 18 of 90 frames (57 occluded), read 2.078 m (CCTV
+    stand-in, seed 3): mostly hidden and that tall is merged people. The same reading from someone
+    seen clear in most frames, or 1.95 m from someone mostly hidden, is a height."""
+    from stature.result import summarise_people
+
+    rng = np.random.default_rng(7)
+    records = {}
+    for pid, height, seen in ((1, 2.078, 90), (2, 2.078, 30), (3, 1.95, 90)):
+        rec = PersonRecord(seen=seen, max_score=0.9, first_frame=0, last_frame=seen - 1)
+        for f, h in enumerate(height + 0.01 * rng.standard_normal(18)):
+            for name, v in (("frames", f), ("heights", h), ("m_per_px", 0.02), ("calibration_sigma", 0.005),
+                            ("speeds", 0.0), ("ground_m", 10.0), ("dh_per_m", 0.0), ("along", 0.0)):
+                getattr(rec, name).append(v)
+        records[pid] = rec
+    out = {p["id"]: p for p in summarise_people(records, {k: [k] for k in records}, fps=25.0, min_seen=5, min_used=6)}
+    assert out[1]["height_m"] is None and out[1]["implausible_m"] == pytest.approx(2.078, abs=0.02)
+    assert abs(out[2]["height_m"] - 2.078) < 0.02
+    assert abs(out[3]["height_m"] - 1.95) < 0.02
 
 
 def test_pixels_far_shorter_or_taller_than_the_detectors_boxes_give_no_height():

@@ -6,7 +6,9 @@ RESULT.json (keys other tools rely on; more may be added)::
     {"video", "frames", "fps", "image_size", "method", "rule", "motion",
      "people": [{"id", "height_m", "interval_m": [lo, hi], "sigma_m", "first_frame", "last_frame",
                  "frames" (frames used: where some were located against a guess and enough to
-                 measure by against background seen empty, these alone, see seen_empty_only),
+                 measure by against background seen empty, these alone, see seen_empty_only;
+                 less those against a guess without a detector box that disagree with the boxed
+                 ones, see without_unboxed_guesses),
                  "frames_seen", "frames_not_used": {reason: count},
                  "mode", "step_frames", "gait_dip_m", "components_m"}],
      "per_frame": [{"frame", "id", "box": [x0, y0, x1, y1], "height_m" (null when not used),
@@ -285,6 +287,11 @@ def is_still_phantom(record, min_score: float) -> bool:
 # a step behind, in 51 frames that agreed, read as one person by the detector). No height; the
 # reading is kept as ``implausible_m``.
 MAX_STANDING_M = 2.10
+# Someone unusable (occluded, merged with others) in most of their frames (see measurable) who
+# reads taller than this is taken for merged people too: their few clean frames are as likely
+# moments when two silhouettes looked like one (CCTV stand-in, seed 3 square: 2.078 +- 0.069 m
+# from 18 of 90 frames, 57 occluded, for a 1.617 m walker among others).
+MOSTLY_HIDDEN_MAX_M = 2.00
 MAX_SIGMA_M = 0.15  # a height this uncertain (1 sigma) is none: its frames disagree by decimetres
 # (vtest.avi re-encoded at 7 fps: a merged pair read 2.43 +- 0.47 m from 2 frames at 1.7 m and 7 at
 # 2.2-2.6 m; every other person there, and on vtest at 10 fps, 0.02-0.08 m)
@@ -450,7 +457,7 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
     for pid, rec in sorted(people.items(), key=lambda kv: kv[1].first_frame):
         if is_phantom(rec, min_seen, min_score):
             continue
-        rec = seen_empty_only(rec, min_used)
+        rec = without_unboxed_guesses(seen_empty_only(rec, min_used))
         entry = {"id": pid, "track_ids": tracks.get(pid, [pid]), "first_frame": rec.first_frame,
                  "last_frame": rec.last_frame, "frames": len(rec.frames), "frames_seen": rec.seen,
                  "frames_not_used": dict(rec.not_used)}
@@ -471,7 +478,9 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
                 entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None, box_ratio=ratio)
             elif not s.sigma_m <= MAX_SIGMA_M:  # frames that disagree by decimetres: some were two people merged
                 entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None, inconsistent_m=s.sigma_m)
-            elif s.height_m > MAX_STANDING_M:  # taller than people are: two people's pixels merged
+            elif s.height_m > MAX_STANDING_M or (s.height_m > MOSTLY_HIDDEN_MAX_M
+                                                 and len(rec.frames) < MIN_USED_SHARE * rec.seen):
+                # taller than people are, or than people mostly hidden are: two people's pixels merged
                 entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None, implausible_m=s.height_m)
             else:
                 entry.update(height_m=s.height_m, interval_m=list(s.interval_m), sigma_m=s.sigma_m, mode=s.mode,
@@ -549,6 +558,34 @@ def seen_empty_only(record: PersonRecord, min_used: int) -> PersonRecord:
     if not guessed.any() or not measurable(int((~guessed).sum()), record.seen, min_used):
         return record
     return _with_used_frames(record, np.flatnonzero(~guessed))
+
+
+UNBOXED_APART_M = 0.08  # frames without a detector box reading this far from the boxed ones ...
+MIN_BOXED = 3  # ... of which there are at least so many
+
+
+def without_unboxed_guesses(record: PersonRecord, apart_m: float = UNBOXED_APART_M,
+                            min_boxed: int = MIN_BOXED) -> PersonRecord:
+    """The record without its used frames located against a guess (background never seen empty)
+    on which no detector box was on the person, where those read over ``apart_m`` (median) from
+    the frames against a guess the detector boxed (``min_boxed`` at least): there neither the
+    scene behind nor the detector says where the person ends, and the detector's boxes disagree.
+    CCTV stand-in: a 1.817 m man standing from the first frame, whose beige trousers GrabCut left
+    to the beige pavers, read 1.29 m in 146 such frames (his track there never had a detector
+    box) and 1.73 m in the 5 the detector boxed: now too few frames for a height. Fresh rendered
+    seed 47: a 1.838 m man standing at the frame's edge, boxed in 3 of his 63 frames, reads
+    1.842 m in the others and 1.840 m in those: all kept."""
+    guessed = record.against_a_guess
+    if not guessed.any():
+        return record
+    boxed = np.isfinite(np.asarray(record.box_ratios, float))
+    weak, vouched = guessed & ~boxed, guessed & boxed
+    if not weak.any() or vouched.sum() < min_boxed:
+        return record
+    heights = np.asarray(record.heights, float)
+    if abs(float(np.median(heights[weak])) - float(np.median(heights[vouched]))) <= apart_m:
+        return record
+    return _with_used_frames(record, np.flatnonzero(~weak))
 
 
 def build_result(video: str, frames: int, fps: float, image_size, method: str, rule: str | None, motion: str,
