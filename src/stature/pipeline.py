@@ -33,14 +33,14 @@ from . import frame_rate
 from .appearance import describe
 from .calibration import Calibration
 from .candidates import Candidate, detector_tiles, motion_blobs, start_detecting
+from .crowding import (PAIR_MEMORY, clear_in_front, one_per_silhouette, split_pairs, walking_together,
+                       without_boxes_over_pairs)
 from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import background_and_unseen, enlarge_boxes, is_ghost, make_motion, noise_variance, same_light
 from .result import (FrameRow, Recorder, build_result, fragment_heights, is_fragment, is_still_phantom,
                      join_fragments, measured_against_a_guess, summarise_people, untangle_pairs,
                      without_merged_frames)
-from .crowding import (PAIR_MEMORY, clear_in_front, one_per_silhouette, split_pairs, walking_together,
-                       without_boxes_over_pairs)
 from .silhouette import EDGE_MARGIN_PX, locate_person, seen_apart  # (cut at the top: a box within the edge margin of the top row)
 from .tracker import Tracker, box_iou, overlap_ratio, torso_colours
 from .video import VideoSource
