@@ -353,3 +353,23 @@ def test_people_side_by_side_keep_their_sides_where_their_positions_swap():
     assert set(kept[3:]) == {kept[3]}  # one id for the left person throughout
     crossed = left_ids(None)
     assert crossed[26] != crossed[3]  # without the group the left box goes to the other track
+
+
+def test_a_crowded_box_does_not_change_the_colour_a_track_remembers():
+    """A box that touches two tracks holds several people: its torso colour is theirs mixed, so it
+    does not go into the track's remembered colour (vtest.avi: a pair's track took a man's box
+    mixed with theirs, then lost the pair's next box to his track on colour). A box seen apart does."""
+    red, blue = np.array([200.0, 30, 30]), np.array([200.0, 30, 70])  # 40 apart: still the same track
+    for crowded, expect in ((True, red), (False, None)):
+        tracker = Tracker()
+        for f in range(6):
+            box, pos = _person(0.05 * f, 6.0)
+            tracker.update(f, box[None], pos[None], 0.6, features=red[None], crowded=np.array([False]))
+        for f in range(6, 12):
+            box, pos = _person(0.05 * f, 6.0)
+            tracker.update(f, box[None], pos[None], 0.6, features=blue[None], crowded=np.array([crowded]))
+        (track,) = tracker.tracks
+        if expect is not None:
+            assert np.allclose(track.feature, expect)
+        else:
+            assert np.linalg.norm(track.feature - red) > 10  # seen apart: it moves towards the new colour

@@ -126,7 +126,8 @@ class Tracker:
         running mean. ``looks`` (N, appearance.SIZE): descriptors (NaN rows: not usable, e.g.
         people overlapping) kept per track for joining its fragments (:meth:`fragments`).
         ``crowded``: detections touching two or more tracks; one matched to a track that stands
-        still (:attr:`Track.still`) keeps that track where it stands."""
+        still (:attr:`Track.still`) keeps that track where it stands, and none changes the torso
+        colour its track remembers (the box holds several people: their colours mixed)."""
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         positions = np.asarray(positions, float).reshape(-1, 2)
         gates = np.broadcast_to(np.asarray(gates, float), (len(boxes),))
@@ -148,7 +149,7 @@ class Tracker:
                 self._hold(t, frame)  # someone passing: the box and the sole may be theirs
             elif reliable[c] and self._same_size(t, boxes[c]) and self._plausible_step(t, frame, positions[c], gates[c], boxes[c]):
                 self._correct(t, frame, boxes[c], positions[c], gates[c])
-                if feats is not None:
+                if feats is not None and not crowded[c]:  # (a crowded box's colours are several people's)
                     t.feature = feats[c].copy() if t.feature is None else 0.9 * t.feature + 0.1 * feats[c]
                 if looks is not None and not t.look_strikes:  # (unlike its look: kept out of it)
                     t.looks.add(looks[c])
