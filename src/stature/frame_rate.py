@@ -6,8 +6,9 @@ the step rhythm of a gait) is in seconds, so a wrong frame rate misleads it. A f
 has no rate (25 fps is assumed unless one is given), and a video made from such a folder often
 carries its encoder's default (ffmpeg's is 25 fps). vtest.avi's frames as JPEG images, a 7 fps
 sequence, read at 25 fps matched 12 of its 19 people, at 7 fps 14; with the walkers' rate (9.4
-fps) 13 (session 19; with that session's final tracker 15 at 9.5 fps, 16 at 7). People walk at 1.2-1.4 m/s, so with a metric camera the walkers' speeds at the rate read
-tell the rate: ``rate read x TYPICAL_WALK_MPS / their median speed``.
+fps) 13 (session 19; with that session's final tracker 15 at 9.5 fps, 16 at 7). People walk at
+1.2-1.4 m/s, so with a metric camera the walkers' speeds at the rate read tell the rate:
+``rate read x TYPICAL_WALK_MPS / their median speed``.
 """
 
 from __future__ import annotations
