@@ -457,7 +457,7 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
     for pid, rec in sorted(people.items(), key=lambda kv: kv[1].first_frame):
         if is_phantom(rec, min_seen, min_score):
             continue
-        rec = without_unboxed_guesses(seen_empty_only(rec, min_used))
+        rec = height_basis(rec, min_used)
         entry = {"id": pid, "track_ids": tracks.get(pid, [pid]), "first_frame": rec.first_frame,
                  "last_frame": rec.last_frame, "frames": len(rec.frames), "frames_seen": rec.seen,
                  "frames_not_used": dict(rec.not_used)}
@@ -510,9 +510,9 @@ def without_merged_frames(record: PersonRecord, min_used: int, above_m: float = 
     height, some of them over MAX_STANDING_M, where those are at most ``max_share`` of the used
     frames (two people merged, see above); their rows are marked not used ("implausible") with
     ``mark_rows`` (a running summary needs no rows). The frames judged are those the height will
-    come from (:func:`seen_empty_only`): a person standing from the start, read short against the
+    come from (:func:`height_basis`): a person standing from the start, read short against the
     painted-in background, is right only where they walk."""
-    basis = seen_empty_only(record, min_used)
+    basis = height_basis(record, min_used)
     order = np.argsort(np.asarray(basis.frames), kind="stable")
     heights = np.asarray(basis.heights, float)[order]
     if not len(heights):
@@ -546,6 +546,12 @@ def _with_used_frames(record: PersonRecord, keep: np.ndarray, reason: str | None
         if mark_rows:
             out.rows = record.rows.with_not_used(dropped, reason)
     return out
+
+
+def height_basis(record: PersonRecord, min_used: int) -> PersonRecord:
+    """The record with only the used frames a height comes from: :func:`seen_empty_only`, then
+    :func:`without_unboxed_guesses`."""
+    return without_unboxed_guesses(seen_empty_only(record, min_used))
 
 
 def seen_empty_only(record: PersonRecord, min_used: int) -> PersonRecord:
