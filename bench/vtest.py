@@ -53,7 +53,7 @@ os.environ.setdefault("STATURE_CACHE", "/tmp/stc")
 from stature import frame_rate  # noqa: E402
 from stature.calibration import Calibration  # noqa: E402
 from stature.camera import camera_from_dict  # noqa: E402
-from stature.pipeline import HeightMeasurer, MeasureOptions, bootstrap_samples  # noqa: E402
+from stature.pipeline import HeightMeasurer, MeasureOptions, bootstrap_samples, rate_source  # noqa: E402
 from stature.result import RowLog  # noqa: E402
 from stature.video import VideoSource  # noqa: E402
 
@@ -63,20 +63,18 @@ CAMERA_JSON = os.path.join(os.path.dirname(__file__), "..", "tests", "data", "vt
 def run(video: str, n_frames: int | None, fps: float | None = None, camera_json: str = CAMERA_JSON) -> HeightMeasurer:
     """The measurer after a pass over the video; as ``stature measure`` does, a rate not given is
     checked against the walkers' (stature.frame_rate) and the video measured again if far off."""
-    measurer = _run_once(video, n_frames, fps, camera_json)
-    if fps is None:
-        how = "assumed" if VideoSource(video).fps_assumed else "container"
-        rate = frame_rate.to_measure_at(measurer.fps, how, measurer.frame_rate_from_walkers())
-        if rate is not None:
-            print(f"frame rate {measurer.fps:g} is far from the walkers' {rate:g}: measured again at {rate:g}", flush=True)
-            measurer = _run_once(video, n_frames, rate, camera_json)
+    source = VideoSource(video, fps=fps)
+    measurer = _run_once(source, n_frames, camera_json)
+    rate = frame_rate.to_measure_at(measurer.fps, rate_source(source, fps), measurer.frame_rate_from_walkers())
+    if rate is not None:
+        print(f"frame rate {measurer.fps:g} is far from the walkers' {rate:g}: measured again at {rate:g}", flush=True)
+        measurer = _run_once(VideoSource(video, fps=rate), n_frames, camera_json)
     return measurer
 
 
-def _run_once(video: str, n_frames: int | None, fps: float | None, camera_json: str) -> HeightMeasurer:
+def _run_once(source: VideoSource, n_frames: int | None, camera_json: str) -> HeightMeasurer:
     with open(camera_json, encoding="utf-8") as f:
         camera = camera_from_dict(json.load(f), expect_size=(768, 576))
-    source = VideoSource(video, fps=fps)
     measurer = HeightMeasurer(Calibration(source.info.size, camera=camera), source.info.size, source.info.fps,
                               MeasureOptions(method="metric"))
     measurer.start(bootstrap_samples(source, measurer.opts))

@@ -115,13 +115,13 @@ def measure_video(video_path: str, calibration: Calibration, options: MeasureOpt
     (``fps_source`` "walkers" in the result)."""
     opts = options or MeasureOptions()
     source = VideoSource(video_path, fps=fps)
-    how = "given" if fps is not None else "assumed" if source.fps_assumed else "container"
+    how = rate_source(source, fps)
     if how == "assumed" and not quiet:
         print(f"stature: {video_path} is a folder of images: assuming {source.info.fps:g} frames per second "
               "(give the real rate with --fps)", file=sys.stderr)
     measurer = _measure_source(source, calibration, opts, csv_path, annotated_path, quiet, progress)
     estimate = measurer.frame_rate_from_walkers()
-    rate = frame_rate.to_measure_at(source.info.fps, how, estimate)
+    rate = frame_rate.to_measure_at(measurer.fps, how, estimate)
     if rate is not None:
         if not quiet:
             print(f"stature: at {source.info.fps:g} frames per second the people walk {estimate.median_speed_mps:.2f} m/s: "
@@ -135,6 +135,12 @@ def measure_video(video_path: str, calibration: Calibration, options: MeasureOpt
     result["fps_read"] = source.info.fps
     result["fps_from_walkers"] = None if estimate is None else round(estimate.fps, 2)
     return result
+
+
+def rate_source(source: VideoSource, fps: float | None) -> str:
+    """Where the frame rate of ``source`` opened with ``fps`` comes from, as ``frame_rate.to_measure_at``
+    takes it: "given", "assumed" (a folder of images) or "container"."""
+    return "given" if fps is not None else "assumed" if source.fps_assumed else "container"
 
 
 def _measure_source(source: VideoSource, calibration: Calibration, opts: MeasureOptions, csv_path: str | None,
