@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from stature.tracker import EXIT_MARGIN, SPLIT_STRIKES, UNMATCHED, Tracker, at_image_side, box_iou, overlap_ratio
+from stature.tracker import EXIT_MARGIN, SPLIT_STRIKES, UNMATCHED, Track, Tracker, at_image_side, box_iou, overlap_ratio
 
 
 def _person(x_m, y_m, height_px=None):
@@ -373,3 +373,23 @@ def test_a_crowded_box_does_not_change_the_colour_a_track_remembers():
             assert np.allclose(track.feature, expect)
         else:
             assert np.linalg.norm(track.feature - red) > 10  # seen apart: it moves towards the new colour
+
+
+def _ended(key, first, last, start, end, vel=(0.0, 0.0)):
+    """A confirmed track that ran from ground point ``start`` (frame ``first``) to ``end``."""
+    return Track(key=key, box=_person(*end)[0], pos=np.array(end, float), first_frame=first, last_frame=last,
+                 vel=np.array(vel, float), id=key, gate=0.6, start_pos=np.array(start, float),
+                 start_box=_person(*start)[0])
+
+
+def test_one_close_join_beats_two_far_ones():
+    """A walker lost for 2 frames and picked up where they were heading is one person, although
+    joining their two fragments to two other people's instead (each a long gap and metres away,
+    within the limits) would join more fragments."""
+    for off in (3.0, 4.0, 5.0):
+        t = Tracker(min_hits=2, max_gap=25)
+        t.ended = [_ended(1, 0, 20, (-3, 5), (-2, 5), (0.05, 0)),  # the walker, lost at frame 20
+                   _ended(2, 22, 50, (-1.9, 5), (-0.5, 5), (0.05, 0)),  # ... picked up at frame 22
+                   _ended(3, 0, 2, (-1.9, 5 + off), (-1.9, 5 + off)),  # someone lost early, off their path
+                   _ended(4, 38, 60, (-3 + off, 5), (-3 + off, 5))]  # someone found late, ahead of them
+        assert t.fragments(max_gap=25) == {2: 1}

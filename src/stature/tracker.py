@@ -271,10 +271,11 @@ class Tracker:
         Ends and starts are paired by one global assignment (Hungarian) on the sum of the squares
         of the reach used and of the appearance and height differences (each a share of its
         limit: one difference near its limit costs more than several small ones) plus the gap (a
-        share of ``max_gap``), at most MAX_JOIN_COST. Chains resolve to their first track, and a
-        link is dropped where the later track differs in height from the chain's median or in
-        look from the chain's last look (unmeasured or unseen fragments in between would
-        otherwise bridge two people)."""
+        share of ``max_gap``), at most MAX_JOIN_COST; an end or a start may also stay unpaired at
+        half that each, so that one close pair is not given up for two far ones. Chains resolve
+        to their first track, and a link is dropped where the later track differs in height from
+        the chain's median or in look from the chain's last look (unmeasured or unseen fragments
+        in between would otherwise bridge two people)."""
         done = sorted((t for t in self.ended if t.confirmed), key=lambda t: t.first_frame)
         heights = heights or {}
         guessed = guessed or set()
@@ -310,8 +311,8 @@ class Tracker:
                 total = d ** 2 + looks ** 2 + tall ** 2 + max(gap, 0) / max(max_gap, 1)
                 if d < 1.0 and total <= MAX_JOIN_COST:  # each within its limit, and not all near it
                     cost[i, j] = total
-        rows, cols = linear_sum_assignment(cost)
-        later_of = {int(c): int(r) for r, c in zip(rows, cols) if cost[r, c] < _INFEASIBLE}
+        rows, cols = linear_sum_assignment(_with_unjoined(cost, MAX_JOIN_COST / 2))
+        later_of = {int(c): int(r) for r, c in zip(rows, cols) if r < len(done) and c < len(done) and cost[r, c] < _INFEASIBLE}
         joined: dict[int, int] = {}
         chain_heights: dict[int, list[float]] = {}  # first id -> the known heights along its chain
         chain_look: dict[int, np.ndarray] = {}  # first id -> the latest known look along its chain
@@ -490,6 +491,20 @@ class Tracker:
         self.tracks = alive
         # tentative tracks that died are of no further interest
         self.ended = [t for t in self.ended if t.confirmed]
+
+
+def _with_unjoined(cost: np.ndarray, unjoined: float) -> np.ndarray:
+    """The (N, M) cost of pairing ends with starts, grown to (N + M, M + N) so that an end or a
+    start may stay unpaired at ``unjoined`` each: the assignment then weighs one close pair against
+    two far ones instead of making as many pairs as it can (on vtest.avi it gave a fragment of one
+    walker to another's chain so that a second far pair could be made)."""
+    n, m = cost.shape
+    out = np.full((n + m, m + n), _INFEASIBLE)
+    out[:n, :m] = cost
+    out[np.arange(n), m + np.arange(n)] = unjoined
+    out[n + np.arange(m), np.arange(m)] = unjoined
+    out[n:, m:] = 0.0
+    return out
 
 
 # ---------------------------------------------------------------------- box geometry (pure)
