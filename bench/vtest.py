@@ -228,6 +228,25 @@ def box_height_report(result: dict, labels: dict, camera_json: str = CAMERA_JSON
             f"{100 * np.abs(d).mean():.1f} cm, offset {100 * d.mean():+.1f} cm, Spearman {spearman(box, ours):.2f}")
 
 
+def own_box_report(result: dict, camera_json: str = CAMERA_JSON) -> str:
+    """Each used frame's height against the height of its own silhouette box (top and bottom
+    centre through the camera): how much of the offset against box heights lies in a frame, before
+    the person's summary (README, *Where the 7 cm goes*: the shoe model and where a box's edges lie
+    against the head top and the sole)."""
+    with open(camera_json, encoding="utf-8") as f:
+        camera = camera_from_dict(json.load(f), expect_size=(768, 576))
+    w, h = result["image_size"]
+    d = np.array([r["height_m"] - camera.height(((r["box"][0] + r["box"][2]) / 2, r["box"][1]),
+                                                ((r["box"][0] + r["box"][2]) / 2, r["box"][3]))
+                  for r in result["per_frame"] if r["used"] and r["height_m"]
+                  and r["box"][0] > 1 and r["box"][2] < w - 2 and r["box"][3] < h - 2])
+    if not len(d):
+        return "used frames against their own boxes: none"
+    p10, p50, p90 = 100 * np.percentile(d, [10, 50, 90])
+    return (f"used frames against their own boxes ({len(d)} frames): median {p50:+.1f} cm "
+            f"(p10 {p10:+.1f}, p90 {p90:+.1f})")
+
+
 ENCODINGS_DIR = os.path.join(os.path.dirname(__file__), "..", ".cache", "vtest")
 
 
@@ -352,6 +371,7 @@ def main(argv=None) -> int:
             labels = json.load(f)
         print(identity_report(result, labels))
         print(box_height_report(result, labels, args.camera))
+    print(own_box_report(result, args.camera))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f)
