@@ -14,11 +14,11 @@ from stature import synth
 from stature.camera import Camera
 
 
-def live_scene(seconds: float = 4.0) -> synth.Scene:
-    """One walker crossing at 5.5 m from the first second on (640x480, ``seconds`` long at 25 fps)."""
+def live_scene() -> synth.Scene:
+    """One walker crossing at 5.5 m from the first second on (640x480, 4 s)."""
     cam = Camera.from_pose((640, 480), 600, 2.0, 8.0)
     return synth.Scene("live-test", cam, people=(synth.crossing(cam, 1.74, 5.5, start_frame=25, speed_mps=1.6),),
-                       people_frames=round(25 * seconds), look=synth.Look(ground="pavers", seed=31), seed=31)
+                       people_frames=100, look=synth.Look(ground="pavers", seed=31), seed=31)
 
 
 def to_mpegts(video_path: str, ts_path: str, fps: int = 25) -> str:

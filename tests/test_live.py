@@ -93,23 +93,11 @@ def test_http_stream_drop_reconnect_then_lost(live_media, capsys):
         assert abs(person["height_m"] - 1.74) < 0.05
 
 
-@pytest.fixture(scope="module")
-def long_live_media(tmp_path_factory):
-    """The live scene, 12 s long: a file read live is paced at its frame rate (a loaded machine
-    drops the frames it falls behind on), so the 4 s one could end before a Ctrl-C sent at the
-    first height arrived."""
-    folder = tmp_path_factory.mktemp("live-long")
-    path, truth = render(live_scene(seconds=12.0), str(folder))
-    cal = str(folder / "cal.json")
-    Calibration(tuple(truth["image_size"]), camera=Camera.from_dict(truth["camera"])).save(cal)
-    return {"video": path, "calibration": cal}
-
-
 @pytest.mark.slow
-def test_ctrl_c_ends_with_a_summary(long_live_media):
+def test_ctrl_c_ends_with_a_summary(live_media):
     env = dict(os.environ, PYTHONPATH=os.path.abspath(SRC), OPENBLAS_NUM_THREADS="1")
-    proc = subprocess.Popen([sys.executable, "-m", "stature", "live", long_live_media["video"], "-c",
-                             long_live_media["calibration"]], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    proc = subprocess.Popen([sys.executable, "-m", "stature", "live", live_media["video"], "-c",
+                             live_media["calibration"]], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env)
     try:
         first = json.loads(proc.stdout.readline())  # a running height: the pipeline is mid-video
@@ -120,7 +108,7 @@ def test_ctrl_c_ends_with_a_summary(long_live_media):
         proc.kill()
     summary = lines_of(rest)[-1]
     assert proc.returncode == 0, err
-    assert summary["event"] == "summary" and summary["end"] == "interrupted" and summary["frames"] < 200
+    assert summary["event"] == "summary" and summary["end"] == "interrupted" and summary["frames"] < 100
     assert [p["id"] for p in summary["people"]] == [1]
 
 
