@@ -93,12 +93,19 @@ def test_http_stream_drop_reconnect_then_lost(live_media, capsys):
         assert abs(person["height_m"] - 1.74) < 0.05
 
 
+def _default_ctrl_c() -> None:
+    """In the child: Ctrl-C as a terminal delivers it. A test run started in the background by a
+    shell without job control inherits SIGINT ignored, and a Python started so never installs its
+    KeyboardInterrupt handler (the run read to the video's end: 'end of stream')."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.slow
 def test_ctrl_c_ends_with_a_summary(live_media):
     env = dict(os.environ, PYTHONPATH=os.path.abspath(SRC), OPENBLAS_NUM_THREADS="1")
     proc = subprocess.Popen([sys.executable, "-m", "stature", "live", live_media["video"], "-c",
                              live_media["calibration"]], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env)
+                            env=env, preexec_fn=_default_ctrl_c)
     try:
         first = json.loads(proc.stdout.readline())  # a running height: the pipeline is mid-video
         assert first["event"] == "person"
