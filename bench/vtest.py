@@ -72,9 +72,14 @@ def run(video: str, n_frames: int | None, fps: float | None = None, camera_json:
     return measurer
 
 
+def _camera(path: str):
+    """The camera of a CAMERA.json (or CAL.json) for vtest.avi's 768x576 frames."""
+    with open(path, encoding="utf-8") as f:
+        return camera_from_dict(json.load(f), expect_size=(768, 576))
+
+
 def _run_once(source: VideoSource, n_frames: int | None, camera_json: str) -> HeightMeasurer:
-    with open(camera_json, encoding="utf-8") as f:
-        camera = camera_from_dict(json.load(f), expect_size=(768, 576))
+    camera = _camera(camera_json)
     measurer = HeightMeasurer(Calibration(source.info.size, camera=camera), source.info.size, source.info.fps,
                               MeasureOptions(method="metric"))
     measurer.start(bootstrap_samples(source, measurer.opts))
@@ -206,8 +211,7 @@ def box_height_report(result: dict, labels: dict, camera_json: str = CAMERA_JSON
     tall on a steep view (the CCTV stand-in's exact boxes: +3.5 cm over the true heights)."""
     from cctv import match_people, spearman
 
-    with open(camera_json, encoding="utf-8") as f:
-        camera = camera_from_dict(json.load(f), expect_size=(768, 576))
+    camera = _camera(camera_json)
     labels = dict(labels, frames={f: v for f, v in labels["frames"].items() if int(f) < result["frames"]})
     truth = truth_as_rendered(labels, split_exits=True)
     w, h = result["image_size"]
@@ -233,8 +237,7 @@ def own_box_report(result: dict, camera_json: str = CAMERA_JSON) -> str:
     centre through the camera): how much of the offset against box heights lies in a frame, before
     the person's summary (README, *Where the 7 cm goes*: the shoe model and where a box's edges lie
     against the head top and the sole)."""
-    with open(camera_json, encoding="utf-8") as f:
-        camera = camera_from_dict(json.load(f), expect_size=(768, 576))
+    camera = _camera(camera_json)
     w, h = result["image_size"]
     d = np.array([r["height_m"] - camera.height(((r["box"][0] + r["box"][2]) / 2, r["box"][1]),
                                                 ((r["box"][0] + r["box"][2]) / 2, r["box"][3]))
@@ -286,8 +289,7 @@ def alternative_cameras(folder: str = ENCODINGS_DIR) -> list[tuple[str, str]]:
     from stature.walkers import fit_walkers
 
     os.makedirs(folder, exist_ok=True)
-    with open(CAMERA_JSON, encoding="utf-8") as f:
-        ours = camera_from_dict(json.load(f), expect_size=(768, 576))
+    ours = _camera(CAMERA_JSON)
     out = [("ours", CAMERA_JSON)]
     xs, ys = np.meshgrid(np.linspace(20, 748, 12), np.linspace(170, 570, 10))
     foot = np.c_[xs.ravel(), ys.ravel()]
