@@ -5,9 +5,12 @@ the people video with both methods (the paper's rule and the metric camera), pri
     python bench/accuracy.py --set fresh --seed 7  # scenes drawn at random, never tuned on
     python bench/accuracy.py --only tilt18-720 --methods metric
 
-Rendered videos are cached in --cache (default .cache/bench). Prints per person: truth, each
-method's estimate and error, whether the 95 % interval covers the truth; per scene: found,
-phantoms, duplicates, measuring speed (frames per second of the whole measure_video call).
+Rendered videos are cached in --cache (default .cache/bench). Prints per person: truth, the
+frames in which they are seen whole (inside the image, not hidden: drawn at random, some people
+never are), each method's estimate and error, whether the 95 % interval covers the truth; per
+scene: found, phantoms, duplicates, measuring speed (frames per second of the whole
+measure_video call); in the summary, how many of the people seen whole in 10 frames or more
+each method missed.
 """
 
 from __future__ import annotations
@@ -68,6 +71,20 @@ def fresh_scenes(seed: int, n: int) -> list[synth.Scene]:
     return out
 
 
+WHOLE_FRAMES = 10  # a person seen whole (not cut by the frame, not hidden) in fewer frames is not expected to be found
+
+
+def frames_seen_whole(truth: dict) -> dict[int, int]:
+    """Per true person id, the frames in which they are wholly inside the image and not hidden
+    (the renderer's ``cut_by_edge`` and ``occluded``)."""
+    out = {p["id"]: 0 for p in truth["people"]}
+    for frame in truth["frames"]:
+        for q in frame["people"]:
+            if q.get("box_px") is not None and not q["cut_by_edge"] and not q["occluded"]:
+                out[q["id"]] += 1
+    return out
+
+
 def rendered(scene: synth.Scene, cache: str) -> dict:
     folder = os.path.join(cache, scene.name)
     truth_path = os.path.join(folder, "truth.json")
@@ -96,7 +113,9 @@ def main(argv=None) -> int:
     marker = MarkerSpec(size_m=0.236, margin_m=0.034)
     scores = {m: [] for m in args.methods}
     rows = []
-    print(f"{'scene':34s} {'person':>6s} {'truth':>6s} " + " ".join(f"{m + ' est':>10s} {'err cm':>7s} {'in95':>4s}" for m in args.methods))
+    whole_missed = {m: 0 for m in args.methods}
+    n_whole = 0
+    print(f"{'scene':34s} {'person':>6s} {'truth':>6s} {'whole':>5s} " + " ".join(f"{m + ' est':>10s} {'err cm':>7s} {'in95':>4s}" for m in args.methods))
     for scene in scenes:
         media = rendered(scene, args.cache)
         t0 = time.perf_counter()
@@ -117,17 +136,20 @@ def main(argv=None) -> int:
                       f"(rendered at {result['fps_read']:g})")
             per_method[m] = score_result(result, truth)
             scores[m].append(per_method[m])
+        whole = frames_seen_whole(truth)
         for i, t in enumerate(truth["people"]):
             cells = []
+            n_whole += whole[t["id"]] >= WHOLE_FRAMES
             for m in args.methods:
                 p = per_method[m].people[i]
                 if p.height_m is None:
+                    whole_missed[m] += whole[t["id"]] >= WHOLE_FRAMES
                     cells.append(f"{'missed':>10s} {'':>7s} {'':>4s}")
                 else:
                     cells.append(f"{p.height_m:10.3f} {100 * p.error_m:+7.1f} {('yes' if p.covered else 'NO'):>4s}")
                 rows.append({"scene": scene.name, "person": t["id"], "truth_m": t["standing_height_m"], "method": m,
                              "height_m": p.height_m, "interval_m": p.interval_m, "covered": p.covered})
-            print(f"{scene.name:34s} {t['id']:6d} {t['standing_height_m']:6.3f} " + " ".join(cells))
+            print(f"{scene.name:34s} {t['id']:6d} {t['standing_height_m']:6.3f} {whole[t['id']]:5d} " + " ".join(cells))
         extras = "  ".join(f"{m}: {len(per_method[m].phantom_ids)} phantom, {len(per_method[m].duplicate_ids)} dup, "
                            f"{speed[m]:.1f} fps" for m in args.methods)
         print(f"{'':34s} calibration {t_cal:.1f} s; {extras}")
@@ -136,7 +158,8 @@ def main(argv=None) -> int:
         s = summarize(scores[m])
         print(f"{m:7s}: found {s['found']}/{s['people']}, phantoms {s['phantoms']}, duplicates {s['duplicates']}, "
               f"MAE {100 * s['mae_m']:.2f} cm, worst {100 * s['worst_m']:.2f} cm, bias {100 * s['bias_m']:+.2f} cm, "
-              f"95% interval covers {s['covered']}/{s['with_interval']}")
+              f"95% interval covers {s['covered']}/{s['with_interval']}; "
+              f"of the {n_whole} seen whole in {WHOLE_FRAMES}+ frames, missed {whole_missed[m]}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)

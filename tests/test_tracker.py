@@ -146,6 +146,22 @@ def test_someone_who_walked_out_of_view_and_back_is_a_new_person():
     assert hidden.fragments(max_gap=15, frame_size=(640, 480)) == {2: 1}
 
 
+def test_someone_walking_into_view_later_does_not_continue_a_track_lost_inside_it():
+    """A walker lost in the middle of the view, and 10 frames later someone coming in at the right
+    side within reach: a new person (the mirror of walking out); picked up mid-view, joined."""
+    def lost_then(second):
+        t = Tracker(min_hits=2, max_gap=3)
+        _run(t, [[_person(1.0 + 0.05 * f, 5)] for f in range(20)] + [[] for _ in range(10)] + second)
+        t.finish()
+        return t
+    at_side = lost_then([[_person(2.9 - 0.05 * f, 5)] for f in range(20)])  # first box at the right side
+    assert at_side.ended[1].start_box[2] >= 640 * (1 - EXIT_MARGIN)
+    assert at_side.fragments(max_gap=15) == {2: 1}  # without the image's size: one person
+    assert at_side.fragments(max_gap=15, frame_size=(640, 480)) == {}
+    inside = lost_then([[_person(2.0 - 0.05 * f, 5)] for f in range(20)])
+    assert inside.fragments(max_gap=15, frame_size=(640, 480)) == {2: 1}
+
+
 def test_boxes_at_the_image_sides():
     size = (640, 480)
     assert at_image_side([0, 100, 40, 200], size) and at_image_side([600, 100, 639, 200], size)
@@ -393,3 +409,23 @@ def test_one_close_join_beats_two_far_ones():
                    _ended(3, 0, 2, (-1.9, 5 + off), (-1.9, 5 + off)),  # someone lost early, off their path
                    _ended(4, 38, 60, (-3 + off, 5), (-3 + off, 5))]  # someone found late, ahead of them
         assert t.fragments(max_gap=25) == {2: 1}
+
+
+def test_a_box_cut_short_by_someone_in_front_does_not_move_the_track():
+    """A walker passing behind someone: the detector's box on him jumps from his feet to his knees
+    (rendered: 502 -> 434 px in one frame, its height within the size test), and the position from
+    its bottom lies metres further away. The track keeps to its prediction and holds him when he
+    comes out."""
+    t = Tracker(min_hits=3, max_gap=20)
+    ids, depth = [], []
+    for f in range(60):
+        box, pos = _person(-2.0 + 0.05 * f, 7.0)
+        crowded = 20 <= f < 32
+        if crowded:  # the lower 22 % hidden, its bottom 1.5 m further (crowded gates are wider)
+            box = box - np.array([0.0, 0.0, 0.0, 0.22 * (box[3] - box[1])])
+            pos = pos + np.array([0.0, 1.5])
+        keys = t.update(f, box[None], pos[None], 0.9 if crowded else 0.6, crowded=[crowded])
+        ids.append(t.public_id(keys[0]))
+        depth.append(t.tracks[0].pos[1])
+    assert set(ids[2:]) == {1}
+    assert max(abs(y - 7.0) for y in depth) < 0.1

@@ -8,9 +8,11 @@ position and box); detections are matched to tracks by the Hungarian method
 appearance distances (the torso's mean colour, and the colour histograms of ``appearance``: they
 tell two people apart where they cross). A detection is within reach inside its gate, or up to
 BOX_MATCH_REACH gates off where its box overlaps the predicted one (far away a pixel of the foot
-row is a lot of ground). A detection without a position (NaN) is matched by box overlap alone. A
-track whose detections stop looking like it (SPLIT_STRIKES usable frames in a row) went on with
-someone else after a crowd: it is split, the rest is a new person. A track that has stood in one
+row is a lot of ground). A crowded detection whose box ends well above the predicted bottom (the
+feet hidden behind someone) is matched but does not move its track. A detection without a
+position (NaN) is matched by box overlap alone. A track whose detections stop looking like it
+(SPLIT_STRIKES usable frames in a row) went on with someone else after a crowd: it is split, the
+rest is a new person. A track that has stood in one
 place is held there while its detection is crowded (someone walking past in front or behind:
 the box and the sole are theirs), so it does not go off with the passer-by.
 
@@ -53,6 +55,7 @@ EXIT_GAP = 3  # ... and not picked up again within so many frames left the view:
 STILL_FRAMES = 25  # a track whose last so many positions ...
 STILL_SPREAD = 0.25  # ... lie within this share of its gate of their mean stands still: a crowded
 # detection (someone passing in front or behind) does not move it (it would follow the passer-by)
+FEET_HIDDEN_SHARE = 0.2  # a crowded box ending this share of its height above the predicted bottom: feet hidden
 COLOURED_TOP = 0.25  # fragments: a torso with this share of coloured pixels is told apart by its histogram
 _INFEASIBLE = 1e6
 
@@ -147,7 +150,8 @@ class Tracker:
                 continue
             if crowded[c] and t.still:
                 self._hold(t, frame)  # someone passing: the box and the sole may be theirs
-            elif reliable[c] and self._same_size(t, boxes[c]) and self._plausible_step(t, frame, positions[c], gates[c], boxes[c]):
+            elif reliable[c] and self._same_size(t, boxes[c]) and self._plausible_step(t, frame, positions[c], gates[c], boxes[c]) \
+                    and not (crowded[c] and self._feet_hidden(t, frame, boxes[c])):
                 self._correct(t, frame, boxes[c], positions[c], gates[c])
                 if feats is not None and not crowded[c]:  # (a crowded box's colours are several people's)
                     t.feature = feats[c].copy() if t.feature is None else 0.9 * t.feature + 0.1 * feats[c]
@@ -266,7 +270,10 @@ class Tracker:
         - does not follow a track that left the view: with ``frame_size`` (w, h), one last seen
           within EXIT_MARGIN of the image's left, right or bottom side and not picked up within
           EXIT_GAP frames walked out (someone who comes back is counted as a new person, as
-          tracking ground truths count them; telling them apart from a look-alike is guesswork).
+          tracking ground truths count them; telling them apart from a look-alike is guesswork);
+          nor, the other way round, is one first seen there more than EXIT_GAP frames after the
+          earlier one's end: someone walking into the view (on vtest.avi a walker's first frames at
+          the right side went to the chain of someone lost 44 frames before, 4 m away).
 
         Ends and starts are paired by one global assignment (Hungarian) on the sum of the squares
         of the reach used and of the appearance and height differences (each a share of its
@@ -288,7 +295,7 @@ class Tracker:
                 gap = b.first_frame - a.last_frame
                 if gap < -MAX_JOIN_OVERLAP or gap > max_gap or b.first_frame <= a.first_frame:
                     continue
-                if exited and gap > EXIT_GAP:
+                if (exited or _entered(b, frame_size)) and gap > EXIT_GAP:
                     continue
                 looks, seen = self._look_difference(a, b, max_look_distance)
                 if looks is None or gap > {"seen": max_gap, "dark": dark_gap, "unseen": blind_gap}[seen]:
@@ -419,6 +426,18 @@ class Tracker:
         h_track, h_box = t.box[3] - t.box[1], box[3] - box[1]
         return abs(h_box - h_track) <= tolerance * max(h_track, 1e-6)
 
+    def _feet_hidden(self, t: Track, frame: int, box: np.ndarray, tolerance: float = FEET_HIDDEN_SHARE) -> bool:
+        """Does a crowded detection's box end above where the track expects its bottom, by more
+        than ``tolerance`` of its height? Then someone in front hides the feet: the box stops at
+        the knees, and the position taken from its bottom lies metres too far. (A rendered walker
+        passing behind two others: his box's bottom jumped from 502 to 434 px in one frame, within
+        the size test; his track took the position 1.2 m further, then ran off at 0.3 m a frame
+        and lost him.) A bottom that creeps up a little each frame is still followed."""
+        if t.hits < self.min_hits:
+            return False
+        pred_box = t.predict(frame)[1]
+        return float(pred_box[3] - box[3]) > tolerance * float(pred_box[3] - pred_box[1])
+
     def _plausible_step(self, t: Track, frame: int, pos: np.ndarray, gate: float, box=None) -> bool:
         """Is the measured position within half a gate of the prediction, or the ``box`` where
         the track expects it? (A jump further moves an established track only if it persists.)"""
@@ -508,6 +527,11 @@ def _with_unjoined(cost: np.ndarray, unjoined: float) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- box geometry (pure)
+def _entered(track: Track, frame_size) -> bool:
+    """Was ``track`` first seen at the image's left, right or bottom side (walking into view)?"""
+    return frame_size is not None and track.start_box is not None and at_image_side(track.start_box, frame_size, top=False)
+
+
 def at_image_side(box, frame_size, top: bool = True, margin: float = EXIT_MARGIN, reach_px: float = 0.0) -> bool:
     """Does a box (xyxy) touch a side of the image (within ``margin`` of its width, or ``reach_px``
     if more)? ``top``: the top side counts too (where people walk out of view it does not: it is
