@@ -386,3 +386,26 @@ def test_pixels_touching_the_box_core_by_a_speck_are_no_person():
     binary[20:70, 16:26] = True  # a body in the core: that is the person
     kept = _person_components(binary, (14, 15, 28, 64), (7, 7, 36, 78), img, bg)
     assert kept is not None and kept[20:70, 16:26].all() and not kept[15:111, 0:10].any()
+
+
+def test_a_rolled_person_with_arms_out_is_cut_by_the_bottom_only_where_their_pixels_are():
+    """On a rolled view the person's box in the upright region has a corner lower in the image than
+    any of their pixels (arms held out: width x sin(roll)). Shoes 15 px above the bottom of a
+    720-row frame are not cut by it (a rendered man 125 px wide at 5 deg, shoes 4.5 px above the
+    bottom, was "cut" in 150 of 170 frames); soles below the bottom are."""
+    import cv2
+
+    for top, cut in ((566, False), (590, True)):
+        rng = np.random.default_rng(3)
+        fig = render_figure(top=(80, top), height=140, roll_deg=8.0, size=(160, 720), rng=rng)
+        up = fig.up / np.linalg.norm(fig.up)
+        across = np.array([-up[1], up[0]])
+        shoulder = fig.head - 0.22 * 140 * up
+        arms = np.array([shoulder + s * 60 * across + t * 5 * up for s, t in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+        cv2.fillConvexPoly(fig.image, np.round(arms).astype(np.int32), (40, 40, 180))  # the shirt's colour
+        mask, bg = _mask(fig, rng)
+        box = np.array([arms[:, 0].min(), fig.box[1], arms[:, 0].max(), top + 0.7 * 140])  # stops at the knees
+        s = locate_person(fig.image, mask, bg, box, fig.up)
+        assert s.touches_edge == cut
+        if not cut:
+            assert s.box[3] > 713 and abs(s.sole[1] - fig.sole[1]) < 0.5  # the corner's, not the shoes'

@@ -137,8 +137,9 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
     near_bottom = h_img - 1 - max(EDGE_MARGIN_PX, EDGE_MARGIN_FRAC * h_img)
     height_px = float(bottom - top_y)
     near = _near_outside(inside)
+    lowest = _lowest_edge(person, rows, cols, region)
     touches = _touches_edge(person, inside, near=near) or _box_at_edge(box, (w_img, h_img)) \
-        or tight[3] >= near_bottom or box[3] >= near_bottom or _head_runs_out(m, near, top_x, top_y, height_px) \
+        or lowest >= near_bottom or box[3] >= near_bottom or _head_runs_out(m, near, top_x, top_y, height_px) \
         or _feet_run_out(person_like, person, cols, rows[-1], height_px, near) \
         or _headless_at_top(person, inside, top_x, top_y, height_px)
     width_px = float(cols[-1] - cols[0] + 1)
@@ -283,6 +284,16 @@ def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, 
 FEET_GAP = 0.05  # person-like pixels this close (of the height) under a silhouette's bottom ...
 FEET_BELOW = 0.15  # ... and reaching on to this far below it may be its feet ...
 FEET_BREAKS = 0.02  # ... across breaks this many rows tall (of the height)
+
+
+def _lowest_edge(person: np.ndarray, rows: np.ndarray, cols: np.ndarray, region: _Upright) -> float:
+    """The image y of the bottom edge of the person's lowest pixel (not of their box in the upright
+    region, whose corner lies ``width x sin(roll)`` lower on a rolled view: 11 px for a man 125 px
+    wide at 5 deg, who then read as cut by the frame's bottom with his shoes 4.5 px above it)."""
+    reach = int(np.ceil(abs(region.Ainv[1, 0]) * (cols[-1] - cols[0] + 1))) + 1
+    low = np.argwhere(person[max(0, rows[-1] - reach):rows[-1] + 1])
+    low[:, 0] += max(0, rows[-1] - reach)
+    return float(region.to_image(low[:, ::-1].astype(float))[:, 1].max()) + 0.5
 
 
 def _feet_run_out(person_like: np.ndarray, person: np.ndarray, cols: np.ndarray, bottom: int, height_px: float,
