@@ -12,9 +12,9 @@ row is a lot of ground). A crowded detection whose box ends well above the predi
 feet hidden behind someone) is matched but does not move its track. A detection without a
 position (NaN) is matched by box overlap alone. A track whose detections stop looking like it
 (SPLIT_STRIKES usable frames in a row) went on with someone else after a crowd: it is split, the
-rest is a new person. A track that has stood in one
-place is held there while its detection is crowded (someone walking past in front or behind:
-the box and the sole are theirs), so it does not go off with the passer-by.
+rest is a new person. A track that has stood in one place is held there while its detection is
+crowded (someone walking past in front or behind: the box and the sole are theirs), so it does
+not go off with the passer-by.
 
 A new track is tentative until it has ``min_hits`` hits, and dies at its first miss while
 tentative (flicker never becomes a person). A confirmed track coasts on its prediction through
@@ -289,13 +289,14 @@ class Tracker:
         blind_gap = max_gap if blind_gap is None else int(blind_gap)
         dark_gap = max_gap if dark_gap is None else int(dark_gap)
         cost = np.full((len(done), len(done)), _INFEASIBLE)
+        entered = [_entered(b, frame_size) for b in done]
         for i, a in enumerate(done):
             exited = frame_size is not None and at_image_side(a.box, frame_size, top=False)
             for j, b in enumerate(done):
                 gap = b.first_frame - a.last_frame
                 if gap < -MAX_JOIN_OVERLAP or gap > max_gap or b.first_frame <= a.first_frame:
                     continue
-                if (exited or _entered(b, frame_size)) and gap > EXIT_GAP:
+                if (exited or entered[j]) and gap > EXIT_GAP:
                     continue
                 looks, seen = self._look_difference(a, b, max_look_distance)
                 if looks is None or gap > {"seen": max_gap, "dark": dark_gap, "unseen": blind_gap}[seen]:
