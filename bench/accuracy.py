@@ -102,7 +102,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--n", type=int, default=8, help="number of fresh scenes")
     ap.add_argument("--only", nargs="*", default=None, help="scene names")
-    ap.add_argument("--methods", nargs="*", default=["rule", "metric"])
+    ap.add_argument("--methods", nargs="*", default=["rule", "metric"], choices=["rule", "metric"])
     ap.add_argument("--cache", default=os.path.join(os.path.dirname(__file__), "..", ".cache", "bench"))
     ap.add_argument("--json", default=None, help="also write the rows here")
     args = ap.parse_args(argv)

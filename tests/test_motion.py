@@ -231,6 +231,35 @@ def test_a_still_person_passed_in_front_of_in_one_sample_is_still_left_out_of_al
     assert np.median(np.abs(clean - bg[10:30, 10:18])) < 10
 
 
+def test_a_still_persons_box_cut_short_by_a_passer_by_does_not_let_them_into_the_ground_below():
+    """In one sample someone passes in front of a still person's legs, and the detector's box on
+    the still person stops at the shins: the ground under their feet, left out of the other samples
+    (their boxes grown by the pad), would be seen in that one sample only and take the passer-by's
+    colour (fresh seed 79-2: +10.3 cm). The box is grown to the still person's: that ground is a
+    guess from all the samples, which mostly show it empty."""
+    from stature.motion import background_and_unseen
+    from stature.pipeline import still_boxes_everywhere
+
+    bg, frame = _scene(9, noise=1.0)
+    frames, boxes = [], []
+    for i in range(8):
+        f = frame(person_at=(10, 10))  # rows 10-29, columns 10-17
+        b = np.array([[8.0, 8, 20, 32]])
+        if i == 4:
+            f[20:45, 6:22] = (200, 200, 60)  # passing in front, not found
+            b = np.array([[8.0, 8, 20, 22]])
+        frames.append(f)
+        boxes.append(b)
+    ground = (slice(31, 35), slice(10, 18))  # under the feet, inside the other samples' grown boxes
+    before, _ = background_and_unseen(frames, boxes)
+    assert np.abs(before[ground].astype(int) - bg[ground]).max() > 50  # the passer-by, seen there once
+    out = still_boxes_everywhere(frames, boxes)
+    assert np.allclose(out[4], [[8, 8, 20, 32]])
+    background, unseen = background_and_unseen(frames, out)
+    assert np.abs(background[ground].astype(int) - bg[ground]).max() < 10
+    assert unseen[ground].all()  # never seen apart from the person: a guess
+
+
 def test_a_person_who_stood_and_left_during_the_samples_leaves_the_place_seen_empty():
     """A person standing in 7 of 8 samples (found in three) and gone in the last: their box goes to
     the samples that show them, not to the one that shows the place empty, which is then seen."""

@@ -416,7 +416,8 @@ def still_boxes_everywhere(frames, boxes, max_change: float = 6.0, passers: floa
     box shows them only there): someone passing in front (the CCTV stand-in's still man, boxed in
     8 of 15 samples and passed in one, stayed in the background and was never measured), or the
     place empty before the person came or after they left: the samples before the first and after
-    the last that show them get no box (they see the place empty)."""
+    the last that show them get no box (they see the place empty). A sample's box on a still
+    person that stops short of their still box is grown to it (:func:`_reach_still`)."""
     boxes = [np.asarray(b, float).reshape(-1, 4) for b in boxes]
     if len(frames) < 2 or not any(len(b) for b in boxes):
         return boxes
@@ -438,7 +439,29 @@ def still_boxes_everywhere(frames, boxes, max_change: float = 6.0, passers: floa
     out = []
     for i, b in enumerate(boxes):
         missing = shown[:, i] if not len(b) else shown[:, i] & (box_iou(still, b).max(axis=1) <= 0.5)
-        out.append(np.vstack([b, still[missing]]))
+        out.append(np.vstack([_reach_still(b, still[shown[:, i]]), still[missing]]))
+    return out
+
+
+STILL_CUT_SHORT = 0.1  # a box on a still person that ends this much (of its height) short of their still box
+
+
+def _reach_still(boxes: np.ndarray, still: np.ndarray, cut_short: float = STILL_CUT_SHORT) -> np.ndarray:
+    """``boxes`` each grown to the still box it overlaps where it stops short of it, top or bottom (a
+    box cut at the shins by someone passing in front, fresh seed 79-2: the rows under the still
+    man's shoes were then seen in that one sample only, and the median took the passer-by's
+    legs there, which joined his shoes in every frame: +10.3 cm)."""
+    if not len(boxes) or not len(still):
+        return boxes
+    out = boxes.copy()
+    iou = box_iou(still, boxes)  # (still, boxes)
+    for j in range(len(boxes)):
+        s = int(np.argmax(iou[:, j]))
+        if iou[s, j] <= 0.5:
+            continue
+        x0, y0, x1, y1 = boxes[j]
+        if max(y0 - still[s, 1], still[s, 3] - y1) > cut_short * (y1 - y0):
+            out[j] = [min(x0, still[s, 0]), min(y0, still[s, 1]), max(x1, still[s, 2]), max(y1, still[s, 3])]
     return out
 
 
