@@ -481,6 +481,69 @@ def test_a_short_track_inside_the_view_is_a_fragment_not_a_person():
     assert not is_fragment(record(list(range(100, 140)), mid, mid), 30, size, last_frame=500)  # seen long enough
 
 
+def _walker_record(frames, boxes, heights=None):
+    rec = PersonRecord(seen=len(frames), max_score=0.9, first_frame=frames[0], last_frame=frames[-1])
+    for k, f in enumerate(frames):
+        h = 1.8 if heights is None else heights[k]
+        rec.rows.append(f, boxes[k], h, True, "")
+        for name, v in (("frames", f), ("heights", h), ("m_per_px", 0.01), ("calibration_sigma", 0.004),
+                        ("speeds", 1.2), ("ground_m", 10.0), ("dh_per_m", 0.0), ("along", 0.0),
+                        ("box_ratios", 1.0), ("guessed", 0)):
+            getattr(rec, name).append(v)
+    return rec
+
+
+def test_someone_who_comes_out_from_behind_a_walker_is_a_person_not_a_fragment():
+    """A walker hidden one step behind another (one silhouette) comes out mid-view and stays to the
+    video's end: short and appearing mid-view, but beside someone seen before and after, and apart
+    from them since. A short track appearing mid-view on top of someone (a double), where no one
+    was, where someone was lost just before (their continuation), or with too few usable frames
+    for someone who was hidden, is still a fragment."""
+    from stature.result import came_out_from_behind, is_fragment
+
+    size = (640, 480)
+    front = _walker_record(list(range(0, 200)), [[400 - 2 * f, 200, 460 - 2 * f, 400] for f in range(200)])
+    out = list(range(150, 200))  # comes out at 150, where the front one is at x 100-160
+    behind = _walker_record(out, [[150 - 1.5 * (f - 150), 190, 200 - 1.5 * (f - 150), 380] for f in out])
+    double = _walker_record(out, [[400 - 2 * f, 200, 460 - 2 * f, 400] for f in out])
+    alone = _walker_record(out, [[500, 190, 550, 380] for f in out])
+    assert not is_fragment(behind, 88, size, last_frame=199, others=[front, behind])
+    assert came_out_from_behind(behind, {1: front, 2: behind}, size) == (150, 1)
+    assert is_fragment(behind, 88, size, last_frame=199)  # no one to have been behind
+    assert is_fragment(double, 88, size, last_frame=199, others=[front, double])
+    assert is_fragment(alone, 88, size, last_frame=199, others=[front, alone])
+    assert came_out_from_behind(alone, {1: front, 2: alone}, size) is None
+    gone = _walker_record(out[:30], [b for _, b, *_ in behind.rows][:30])
+    assert is_fragment(gone, 88, size, last_frame=199, others=[front, gone])  # came out and vanished mid-view
+    lost = _walker_record(list(range(100, 149)), [[210 - 1.5 * (f - 100), 190, 260 - 1.5 * (f - 100), 380]
+                                                  for f in range(100, 149)])
+    assert is_fragment(behind, 88, size, last_frame=199, others=[front, lost, behind])  # lost there just before
+    few = _walker_record(out[:17], [b for _, b, *_ in behind.rows][:17])
+    few.rows = behind.rows  # seen to the end, but only 17 frames used: too few for someone hidden
+    assert is_fragment(few, 88, size, last_frame=199, others=[front, few])
+
+
+def test_the_frames_in_which_someone_hid_behind_a_walker_are_not_their_height():
+    """Before someone came out from behind them, a walker's frames read 12 cm tall (the one behind's
+    head above theirs); from then on, right: those frames are not used, the rest are kept."""
+    from stature.result import without_the_one_behind
+
+    rng = np.random.default_rng(2)
+    frames = list(range(100))
+    heights = [1.94 + 0.005 * rng.standard_normal() if f < 60 else 1.81 + 0.005 * rng.standard_normal() for f in frames]
+    heights[5] = 1.82  # a frame before that they were apart
+    rec = _walker_record(frames, [[300, 200, 340, 400]] * 100, heights)
+    out = without_the_one_behind(rec, 60, min_used=6)
+    assert sorted(out.frames) == [5] + list(range(60, 100))
+    assert out.not_used.get("occluded") == 59
+    assert without_the_one_behind(rec, 97, min_used=6) is rec  # too few frames after to tell
+    level = [1.81 + 0.005 * rng.standard_normal() for _ in frames]
+    for f in range(20, 30):
+        level[f] = 1.87  # some frames over the later median, but not the frames before as a whole
+    rec = _walker_record(frames, [[300, 200, 340, 400]] * 100, level)
+    assert without_the_one_behind(rec, 60, min_used=6) is rec
+
+
 def test_the_tracker_coasts_over_ten_frames_at_least_whatever_the_frame_rate():
     from stature.pipeline import HeightMeasurer
 

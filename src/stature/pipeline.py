@@ -38,9 +38,9 @@ from .crowding import (PAIR_MEMORY, clear_in_front, one_per_silhouette, split_pa
 from .errors import UserError
 from .heights import PLAUSIBLE_M, WALKING_MPS, HeightMeter
 from .motion import background_and_unseen, enlarge_boxes, is_ghost, make_motion, noise_variance, same_light
-from .result import (FrameRow, Recorder, build_result, fragment_heights, is_fragment, is_still_phantom,
-                     join_fragments, measured_against_a_guess, summarise_people, untangle_pairs,
-                     without_merged_frames)
+from .result import (FrameRow, Recorder, build_result, came_out_from_behind, fragment_heights, is_fragment,
+                     is_still_phantom, join_fragments, measured_against_a_guess, summarise_people, untangle_pairs,
+                     without_merged_frames, without_the_one_behind)
 from .silhouette import EDGE_MARGIN_PX, locate_person, seen_apart  # (cut at the top: a box within the edge margin of the top row)
 from .tracker import Tracker, box_iou, overlap_ratio, torso_colours
 from .video import VideoSource
@@ -289,7 +289,10 @@ class HeightMeasurer:
             people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score,
                                       min_used=opts.min_used)
         fragment = round(opts.fragment_s * span)
-        people = [p for p in people if not is_fragment(records[p["id"]], fragment, self.size, self.n_frames - 1)]
+        kept = [records[p["id"]] for p in people]
+        people = [p for p in people if not is_fragment(records[p["id"]], fragment, self.size, self.n_frames - 1, kept,
+                                                        opts.min_used)]
+        people = self._without_those_behind(people, records, tracks)
         untangle_pairs(records, [p["id"] for p in people], span)  # people walking side by side keep their sides
         # a track never measurable (always occluded, cut by the edge...) is no height to report:
         # listed apart, so `people` holds only people with a height
@@ -300,6 +303,24 @@ class HeightMeasurer:
                             self.meter.rule if self.meter.method == "rule" else None, opts.motion, measured, records,
                             self.timer.per_frame_ms(self.n_frames), unmeasured=unmeasured,
                             max_gap=max(self.tracker.max_gap, round(opts.join_gap_s * span)))
+
+    def _without_those_behind(self, people: list[dict], records: dict, tracks: dict) -> list[dict]:
+        """``people`` (summaries), each one whom someone came out from behind summarised again
+        without the frames before that which held the one behind (:func:`result.without_the_one_behind`)."""
+        kept = {p["id"]: records[p["id"]] for p in people}
+        redo = {}
+        for p in people:
+            out = came_out_from_behind(records[p["id"]], kept, self.size)
+            if out is not None and out[1] not in redo:
+                redo[out[1]] = out[0]
+        if not redo:
+            return people
+        for pid, frame in redo.items():
+            records[pid] = without_the_one_behind(records[pid], frame, self.opts.min_used)
+        again = summarise_people({pid: records[pid] for pid in redo}, tracks, self.fps, min_seen=self.min_seen,
+                                 min_score=self.opts.confirm_score, min_used=self.opts.min_used)
+        again = {p["id"]: p for p in again}
+        return [again.get(p["id"], p) if p["id"] in redo else p for p in people]
 
     def frame_rate_from_walkers(self) -> "frame_rate.WalkersRate | None":
         """The frame rate at which the tracks that walk walk typically fast (``frame_rate``);

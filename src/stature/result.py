@@ -46,7 +46,7 @@ import numpy as np
 
 from .heights import WALKING_MPS
 from .stats import stride_free_heights, summarise_height, with_censored_peaks
-from .tracker import at_image_side
+from .tracker import at_image_side, box_iou
 
 CSV_COLUMNS = ("frame", "id", "x0", "y0", "x1", "y1", "head_x", "head_y", "sole_x", "sole_y", "height_m", "used", "reason")
 REASONS = ("cut by edge", "out of calibrated range", "occluded", "not upright", "implausible")
@@ -343,19 +343,120 @@ def untangle_pairs(people: dict[int, PersonRecord], ids, fps: float) -> int:
 EDGE_FRAMES = 2  # a track starting or ending this close to the video's start or end was there all along
 
 
-def is_fragment(record: PersonRecord, min_seen: int, frame_size, last_frame: int) -> bool:
+def is_fragment(record: PersonRecord, min_seen: int, frame_size, last_frame: int,
+                others: list[PersonRecord] = (), min_used: int = 6) -> bool:
     """A track seen in fewer than ``min_seen`` frames that appears or vanishes in the middle of the
     view, away from the image's sides (``frame_size`` (w, h)) and from the video's start and end
     (``last_frame``): people come into view and leave it at the sides, so this is a piece of
     someone tracked under another id (lost in a crowd for a moment), not a person of its own.
-    (A short visit at the side of the view, or someone there from the first frame, is a person.)"""
+    (A short visit at the side of the view, or someone there from the first frame, is a person;
+    so is one who comes out from behind someone in ``others``, does not vanish mid-view, and is
+    measurable as someone mostly hidden is (MOSTLY_HIDDEN_MIN_USED times ``min_used`` used
+    frames): see :func:`_behind_someone`. One who vanishes behind someone is not: they are
+    mostly a piece of someone tracked again under another id when they come out.)"""
     if record.seen >= min_seen or not len(record.rows):
         return False
     rows = sorted(record.rows, key=lambda r: r[0])
     (first, first_box, *_), (last, last_box, *_) = rows[0], rows[-1]
     appears = first > EDGE_FRAMES and not _near_side(first_box, frame_size)
     vanishes = last < last_frame - EDGE_FRAMES and not _near_side(last_box, frame_size)
+    if appears and not vanishes and len(record.frames) >= MOSTLY_HIDDEN_MIN_USED * min_used:
+        others = [o for o in others if o is not record]
+        if not _continues_someone(first, first_box, others) and \
+                _behind_someone(first, first_box, {f: b for f, b, *_ in rows}, others) is not None:
+            return False
     return appears or vanishes
+
+
+def _continues_someone(frame: int, box, others) -> bool:
+    """Did someone in ``others`` end within BEHIND_FRAMES of ``frame``, their box there touching
+    ``box``? A track begun then is their continuation, not someone who was hidden."""
+    b = _grown(np.asarray(box, float)[None])
+    for other in others:
+        rows = sorted(other.rows, key=lambda r: r[0])
+        f, ob = rows[-1][0], rows[-1][1]
+        if abs(f - frame) <= BEHIND_FRAMES and box_iou(b, _grown(np.asarray(ob, float)[None]))[0, 0] > 0:
+            return True
+    return False
+
+
+BEHIND_FRAMES = 5  # someone a track came out from behind is seen this many frames around that moment ...
+BEHIND_APART = 0.3  # ... and later apart from it: their boxes' median IoU over the frames both are seen under this
+
+
+def _behind_someone(frame: int, box, own: dict, others) -> "PersonRecord | None":
+    """Did the track come out from behind someone at ``frame``? Someone in ``others`` is seen from
+    BEHIND_FRAMES before that frame to BEHIND_FRAMES after it, their box there touches ``box``, and
+    over the frames both are seen after it they are apart (not a double of the track, whose boxes
+    by frame are ``own``). A person who walked one step behind another,
+    hidden in one silhouette with theirs, then came out and stayed to the video's end (rendered:
+    1.825 m, 28 clean frames at 1.818 m) was dropped as a piece of someone before this. Returns
+    that someone (None if no one)."""
+    b = np.asarray(box, float)[None]
+    for other in others:
+        seen = {f: ob for f, ob, *_ in other.rows}
+        if not any(f in seen for f in range(frame - 2 * BEHIND_FRAMES, frame - BEHIND_FRAMES + 1)) or \
+                not any(f in seen for f in range(frame + BEHIND_FRAMES, frame + 2 * BEHIND_FRAMES + 1)):
+            continue
+        close = [f for f in range(frame - BEHIND_FRAMES, frame + BEHIND_FRAMES + 1) if f in seen]
+        if not close:
+            continue
+        nearest = min(close, key=lambda f: abs(f - frame))
+        if box_iou(_grown(b), _grown(np.asarray(seen[nearest], float)[None]))[0, 0] <= 0:
+            continue
+        both = [(own[f], seen[f]) for f in own if f in seen and f >= frame]
+        if both and np.median([box_iou(np.asarray(p, float)[None], np.asarray(q, float)[None])[0, 0] for p, q in both]) < BEHIND_APART:
+            return other
+    return None
+
+
+def came_out_from_behind(record: PersonRecord, others: dict, frame_size) -> "tuple[int, int] | None":
+    """``(frame, id)``: the track's first frame, in the middle of the view, where it came out from
+    behind the person ``id`` of ``others`` (id -> record; :func:`_behind_someone`); None if it
+    did not."""
+    if not len(record.rows):
+        return None
+    rows = sorted(record.rows, key=lambda r: r[0])
+    first, first_box = rows[0][0], rows[0][1]
+    if first <= EDGE_FRAMES or _near_side(first_box, frame_size):
+        return None
+    by_record = {id(rec): pid for pid, rec in others.items() if rec is not record}
+    other = _behind_someone(first, first_box, {f: b for f, b, *_ in rows},
+                            [rec for rec in others.values() if rec is not record])
+    return None if other is None else (int(first), by_record[id(other)])
+
+
+HIDDEN_STEP_M = 0.08  # a track whose used frames before someone came out from behind it read this much over those after (medians) ...
+HIDDEN_ABOVE_M = 0.05  # ... loses those before that read this much over the median after
+
+
+def without_the_one_behind(record: PersonRecord, frame: int, min_used: int, step_m: float = HIDDEN_STEP_M,
+                           above_m: float = HIDDEN_ABOVE_M) -> PersonRecord:
+    """Where someone came out from behind the record's person at ``frame`` and its used frames
+    before then read over ``step_m`` above those after (medians), the record without the frames
+    before that read over ``above_m`` above the median after: the one behind was in its
+    silhouette, their head above its head (rendered: a 1.818 m walker with a 1.825 m one a step
+    behind read 1.92-1.94 m for 54 frames, 1.79-1.82 m once they were apart; reported 1.942 m).
+    Left as it is without ``min_used`` used frames after ``frame``. (Without the step test, on
+    vtest.avi a man whom a short track passed at the video's end lost 20 of his 55 frames to it:
+    1.826 -> 1.762 m; the offset against the labels' box heights went -7.4 -> -7.9 cm.)"""
+    frames = np.asarray(record.frames)
+    heights = np.asarray(record.heights, float)
+    after = frames >= frame
+    if after.sum() < min_used or after.all():
+        return record
+    below = float(np.median(heights[after]))
+    if float(np.median(heights[~after])) <= below + step_m:
+        return record
+    drop = ~after & (heights > below + above_m)
+    if not drop.any():
+        return record
+    return _with_used_frames(record, np.flatnonzero(~drop), "occluded")
+
+
+def _grown(boxes: np.ndarray, pad: float = 0.1) -> np.ndarray:
+    w, h = boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1]
+    return boxes + pad * np.stack([-w, -h, w, h], axis=1)
 
 
 def _near_side(box, frame_size) -> bool:
