@@ -373,8 +373,9 @@ def _continues_someone(frame: int, box, others) -> bool:
     ``box``? A track begun then is their continuation, not someone who was hidden."""
     b = _grown(np.asarray(box, float)[None])
     for other in others:
-        rows = sorted(other.rows, key=lambda r: r[0])
-        f, ob = rows[-1][0], rows[-1][1]
+        if abs(other.last_frame - frame) > BEHIND_FRAMES or not len(other.rows):
+            continue
+        f, ob = max(other.rows, key=lambda r: r[0])[:2]
         if abs(f - frame) <= BEHIND_FRAMES and box_iou(b, _grown(np.asarray(ob, float)[None]))[0, 0] > 0:
             return True
     return False
@@ -394,6 +395,8 @@ def _behind_someone(frame: int, box, own: dict, others) -> "PersonRecord | None"
     that someone (None if no one)."""
     b = np.asarray(box, float)[None]
     for other in others:
+        if other.first_frame > frame - BEHIND_FRAMES or other.last_frame < frame + BEHIND_FRAMES:
+            continue  # (not seen around then: no rows to look through)
         seen = {f: ob for f, ob, *_ in other.rows}
         if not any(f in seen for f in range(frame - 2 * BEHIND_FRAMES, frame - BEHIND_FRAMES + 1)) or \
                 not any(f in seen for f in range(frame + BEHIND_FRAMES, frame + 2 * BEHIND_FRAMES + 1)):
