@@ -497,8 +497,9 @@ def test_someone_who_comes_out_from_behind_a_walker_is_a_person_not_a_fragment()
     """A walker hidden one step behind another (one silhouette) comes out mid-view and stays to the
     video's end: short and appearing mid-view, but beside someone seen before and after, and apart
     from them since. A short track appearing mid-view on top of someone (a double), where no one
-    was, where someone was lost just before (their continuation), or with too few usable frames
-    for someone who was hidden, is still a fragment."""
+    was, near where someone was lost shortly before (their continuation, as after a crossing whose
+    fragments were not joined), or with too few usable frames for someone who was hidden, is
+    still a fragment."""
     from stature.result import came_out_from_behind, is_fragment
 
     size = (640, 480)
@@ -518,6 +519,9 @@ def test_someone_who_comes_out_from_behind_a_walker_is_a_person_not_a_fragment()
     lost = _walker_record(list(range(100, 149)), [[210 - 1.5 * (f - 100), 190, 260 - 1.5 * (f - 100), 380]
                                                   for f in range(100, 149)])
     assert is_fragment(behind, 88, size, last_frame=199, others=[front, lost, behind])  # lost there just before
+    crossed = _walker_record(list(range(60, 121)), [[380 - 1.5 * (f - 60), 190, 430 - 1.5 * (f - 60), 380]
+                                                    for f in range(60, 121)])
+    assert is_fragment(behind, 88, size, last_frame=199, others=[front, crossed, behind])  # lost 30 frames before, 1 m off
     few = _walker_record(out[:17], [b for _, b, *_ in behind.rows][:17])
     few.rows = behind.rows  # seen to the end, but only 17 frames used: too few for someone hidden
     assert is_fragment(few, 88, size, last_frame=199, others=[front, few])

@@ -362,21 +362,26 @@ def is_fragment(record: PersonRecord, min_seen: int, frame_size, last_frame: int
     vanishes = last < last_frame - EDGE_FRAMES and not _near_side(last_box, frame_size)
     if appears and not vanishes and len(record.frames) >= MOSTLY_HIDDEN_MIN_USED * min_used:
         others = [o for o in others if o is not record]
-        if not _continues_someone(first, first_box, others) and \
+        if not _continues_someone(first, first_box, others, window=min_seen) and \
                 _behind_someone(first, first_box, {f: b for f, b, *_ in rows}, others) is not None:
             return False
     return appears or vanishes
 
 
-def _continues_someone(frame: int, box, others) -> bool:
-    """Did someone in ``others`` end within BEHIND_FRAMES of ``frame``, their box there touching
-    ``box``? A track begun then is their continuation, not someone who was hidden."""
-    b = _grown(np.asarray(box, float)[None])
+def _continues_someone(frame: int, box, others, window: int) -> bool:
+    """Was someone in ``others`` last seen within ``window`` frames before ``frame`` (or up to
+    BEHIND_FRAMES after it) near ``box``, as far from it as a walker goes in that time (a box
+    width and a tenth of one a frame)? A track begun then may be theirs again (lost while someone
+    crossed in front of them, their fragments not joined), not someone who was hidden all along."""
+    b = np.asarray(box, float)
     for other in others:
-        if abs(other.last_frame - frame) > BEHIND_FRAMES or not len(other.rows):
+        if not frame - window <= other.last_frame <= frame + BEHIND_FRAMES or not len(other.rows):
             continue
-        f, ob = max(other.rows, key=lambda r: r[0])[:2]
-        if abs(f - frame) <= BEHIND_FRAMES and box_iou(b, _grown(np.asarray(ob, float)[None]))[0, 0] > 0:
+        last, ob = max(other.rows, key=lambda r: r[0])[:2]
+        ob = np.asarray(ob, float)
+        width = max(b[2] - b[0], ob[2] - ob[0])
+        reach = width * (1.0 + 0.1 * max(0, frame - last))
+        if abs((b[0] + b[2]) - (ob[0] + ob[2])) / 2 <= reach and min(b[3], ob[3]) > max(b[1], ob[1]):
             return True
     return False
 
