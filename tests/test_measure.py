@@ -509,11 +509,11 @@ def test_someone_who_comes_out_from_behind_a_walker_is_a_person_not_a_fragment()
     double = _walker_record(out, [[400 - 2 * f, 200, 460 - 2 * f, 400] for f in out])
     alone = _walker_record(out, [[500, 190, 550, 380] for f in out])
     assert not is_fragment(behind, 88, size, last_frame=199, others=[front, behind])
-    assert came_out_from_behind(behind, {1: front, 2: behind}, size) == (150, 1)
+    assert came_out_from_behind(behind, {1: front, 2: behind}, size, 88) == (150, 1)
     assert is_fragment(behind, 88, size, last_frame=199)  # no one to have been behind
     assert is_fragment(double, 88, size, last_frame=199, others=[front, double])
     assert is_fragment(alone, 88, size, last_frame=199, others=[front, alone])
-    assert came_out_from_behind(alone, {1: front, 2: alone}, size) is None
+    assert came_out_from_behind(alone, {1: front, 2: alone}, size, 88) is None
     gone = _walker_record(out[:30], [b for _, b, *_ in behind.rows][:30])
     assert is_fragment(gone, 88, size, last_frame=199, others=[front, gone])  # came out and vanished mid-view
     lost = _walker_record(list(range(100, 149)), [[210 - 1.5 * (f - 100), 190, 260 - 1.5 * (f - 100), 380]
@@ -522,6 +522,7 @@ def test_someone_who_comes_out_from_behind_a_walker_is_a_person_not_a_fragment()
     crossed = _walker_record(list(range(60, 121)), [[380 - 1.5 * (f - 60), 190, 430 - 1.5 * (f - 60), 380]
                                                     for f in range(60, 121)])
     assert is_fragment(behind, 88, size, last_frame=199, others=[front, crossed, behind])  # lost 30 frames before, 1 m off
+    assert came_out_from_behind(behind, {1: front, 2: behind, 3: crossed}, size, 88) is None
     few = _walker_record(out[:17], [b for _, b, *_ in behind.rows][:17])
     few.rows = behind.rows  # seen to the end, but only 17 frames used: too few for someone hidden
     assert is_fragment(few, 88, size, last_frame=199, others=[front, few])

@@ -292,7 +292,7 @@ class HeightMeasurer:
         kept = [records[p["id"]] for p in people]
         people = [p for p in people if not is_fragment(records[p["id"]], fragment, self.size, self.n_frames - 1, kept,
                                                         opts.min_used)]
-        people = self._without_those_behind(people, records, tracks)
+        people = self._without_those_behind(people, records, tracks, fragment)
         untangle_pairs(records, [p["id"] for p in people], span)  # people walking side by side keep their sides
         # a track never measurable (always occluded, cut by the edge...) is no height to report:
         # listed apart, so `people` holds only people with a height
@@ -304,13 +304,14 @@ class HeightMeasurer:
                             self.timer.per_frame_ms(self.n_frames), unmeasured=unmeasured,
                             max_gap=max(self.tracker.max_gap, round(opts.join_gap_s * span)))
 
-    def _without_those_behind(self, people: list[dict], records: dict, tracks: dict) -> list[dict]:
+    def _without_those_behind(self, people: list[dict], records: dict, tracks: dict, window: int) -> list[dict]:
         """``people`` (summaries), each one whom someone came out from behind summarised again
-        without the frames before that which held the one behind (:func:`result.without_the_one_behind`)."""
+        without the frames before that which held the one behind (:func:`result.without_the_one_behind`;
+        ``window``: frames in which a track begun may take up someone lost, the fragment time)."""
         kept = {p["id"]: records[p["id"]] for p in people}
         redo = {}
         for p in people:
-            out = came_out_from_behind(records[p["id"]], kept, self.size)
+            out = came_out_from_behind(records[p["id"]], kept, self.size, window)
             if out is not None and out[1] not in redo:
                 redo[out[1]] = out[0]
         if not redo:

@@ -418,10 +418,11 @@ def _behind_someone(frame: int, box, own: dict, others) -> "PersonRecord | None"
     return None
 
 
-def came_out_from_behind(record: PersonRecord, others: dict, frame_size) -> "tuple[int, int] | None":
+def came_out_from_behind(record: PersonRecord, others: dict, frame_size, window: int) -> "tuple[int, int] | None":
     """``(frame, id)``: the track's first frame, in the middle of the view, where it came out from
-    behind the person ``id`` of ``others`` (id -> record; :func:`_behind_someone`); None if it
-    did not."""
+    behind the person ``id`` of ``others`` (id -> record; :func:`_behind_someone`) and did not
+    take up someone lost near there within ``window`` frames before (:func:`_continues_someone`);
+    None if it did not."""
     if not len(record.rows):
         return None
     rows = sorted(record.rows, key=lambda r: r[0])
@@ -429,8 +430,10 @@ def came_out_from_behind(record: PersonRecord, others: dict, frame_size) -> "tup
     if first <= EDGE_FRAMES or _near_side(first_box, frame_size):
         return None
     by_record = {id(rec): pid for pid, rec in others.items() if rec is not record}
-    other = _behind_someone(first, first_box, {f: b for f, b, *_ in rows},
-                            [rec for rec in others.values() if rec is not record])
+    rest = [rec for rec in others.values() if rec is not record]
+    if _continues_someone(first, first_box, rest, window):
+        return None
+    other = _behind_someone(first, first_box, {f: b for f, b, *_ in rows}, rest)
     return None if other is None else (int(first), by_record[id(other)])
 
 
