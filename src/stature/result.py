@@ -45,6 +45,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .heights import WALKING_MPS
+from .motion import enlarge_boxes
 from .stats import stride_free_heights, summarise_height, with_censored_peaks
 from .tracker import at_image_side, box_iou
 
@@ -352,7 +353,7 @@ def is_fragment(record: PersonRecord, min_seen: int, frame_size, last_frame: int
     (A short visit at the side of the view, or someone there from the first frame, is a person;
     so is one who comes out from behind someone in ``others``, does not vanish mid-view, and is
     measurable as someone mostly hidden is (MOSTLY_HIDDEN_MIN_USED times ``min_used`` used
-    frames): see :func:`_behind_someone`. One who vanishes behind someone is not: they are
+    frames): see :func:`came_out_from_behind`. One who vanishes behind someone is not: they are
     mostly a piece of someone tracked again under another id when they come out.)"""
     if record.seen >= min_seen or not len(record.rows):
         return False
@@ -360,11 +361,9 @@ def is_fragment(record: PersonRecord, min_seen: int, frame_size, last_frame: int
     (first, first_box, *_), (last, last_box, *_) = rows[0], rows[-1]
     appears = first > EDGE_FRAMES and not _near_side(first_box, frame_size)
     vanishes = last < last_frame - EDGE_FRAMES and not _near_side(last_box, frame_size)
-    if appears and not vanishes and len(record.frames) >= MOSTLY_HIDDEN_MIN_USED * min_used:
-        others = [o for o in others if o is not record]
-        if not _continues_someone(first, first_box, others, window=min_seen) and \
-                _behind_someone(first, first_box, {f: b for f, b, *_ in rows}, others) is not None:
-            return False
+    if appears and not vanishes and len(record.frames) >= MOSTLY_HIDDEN_MIN_USED * min_used \
+            and came_out_from_behind(record, dict(enumerate(others)), frame_size, min_seen) is not None:
+        return False
     return appears or vanishes
 
 
@@ -388,6 +387,7 @@ def _continues_someone(frame: int, box, others, window: int) -> bool:
 
 BEHIND_FRAMES = 5  # someone a track came out from behind is seen this many frames around that moment ...
 BEHIND_APART = 0.3  # ... and later apart from it: their boxes' median IoU over the frames both are seen under this
+BEHIND_PAD = 0.1  # boxes grown by this share of their size that overlap touch
 
 
 def _behind_someone(frame: int, box, own: dict, others) -> "PersonRecord | None":
@@ -410,7 +410,7 @@ def _behind_someone(frame: int, box, own: dict, others) -> "PersonRecord | None"
         if not close:
             continue
         nearest = min(close, key=lambda f: abs(f - frame))
-        if box_iou(_grown(b), _grown(np.asarray(seen[nearest], float)[None]))[0, 0] <= 0:
+        if box_iou(enlarge_boxes(b, BEHIND_PAD), enlarge_boxes(np.asarray(seen[nearest], float), BEHIND_PAD))[0, 0] <= 0:
             continue
         both = [(own[f], seen[f]) for f in own if f in seen and f >= frame]
         if both and np.median([box_iou(np.asarray(p, float)[None], np.asarray(q, float)[None])[0, 0] for p, q in both]) < BEHIND_APART:
@@ -463,11 +463,6 @@ def without_the_one_behind(record: PersonRecord, frame: int, min_used: int, step
     if not drop.any():
         return record
     return _with_used_frames(record, np.flatnonzero(~drop), "occluded")
-
-
-def _grown(boxes: np.ndarray, pad: float = 0.1) -> np.ndarray:
-    w, h = boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1]
-    return boxes + pad * np.stack([-w, -h, w, h], axis=1)
 
 
 def _near_side(box, frame_size) -> bool:
