@@ -378,6 +378,35 @@ def test_frames_of_two_people_entering_merged_are_dropped_not_a_persons_right_mi
     assert before > 1.70
 
 
+def test_frames_in_which_someone_in_front_joined_a_walkers_pixels_are_dropped():
+    """Fresh rendered seed 47: a 1.598 m walker's silhouette took in the legs of someone in front
+    of her cut by the frame's bottom in 6 of her 43 used frames: 1.79-1.85 m there, where her pixels
+    span 1.27-1.37 times the detector's box on her (0.95-1.05 elsewhere). No frame reads taller
+    than people are, but those frames go. The same tall frames spanning the box are kept."""
+    from stature.result import summarise_people, without_merged_frames
+
+    def record(heights, ratios):
+        rec = PersonRecord()
+        for f, (h, r) in enumerate(zip(heights, ratios)):
+            rec.add(FrameRow(f, np.array([0.0, 0, 10, 40]), np.zeros(2), np.zeros(2), h, True, "", 0.01, 0.001,
+                             score=0.9, speed_mps=1.3, box_ratio=r))
+        return rec
+
+    rng = np.random.default_rng(3)
+    walk = list(1.598 - 0.04 * (1 + np.cos(2 * np.pi * np.arange(37) / 10.5)) / 2 + 0.005 * rng.standard_normal(37))
+    heights = [1.848, 1.844, 1.817] + walk[:2] + [1.796, 1.803, 1.785] + walk[2:]
+    normal = list(1.0 + 0.03 * rng.standard_normal(37))
+    merged_ratios = [1.37, 1.37, float("nan")] + normal[:2] + [1.27, 1.29, 1.31] + normal[2:]
+    joined = record(heights, merged_ratios)
+    spanning = record(heights, [1.0] * 3 + normal[:2] + [1.02] * 3 + normal[2:])
+    out = without_merged_frames(joined, min_used=5)
+    assert list(out.frames) == [3, 4] + list(range(8, 43)) and out.not_used == {"implausible": 6}
+    assert without_merged_frames(spanning, min_used=5) is spanning
+    height = summarise_people({1: out}, {1: [1]}, 25.0, min_seen=5, min_used=5)[0]["height_m"]
+    before = summarise_people({1: joined}, {1: [1]}, 25.0, min_seen=5, min_used=5)[0]["height_m"]
+    assert abs(height - 1.598) < 0.01 and before > 1.62
+
+
 def test_one_in_front_and_beyond_the_others_reach_is_clear():
     from stature.crowding import clear_in_front
     from stature.silhouette import Silhouette

@@ -606,15 +606,23 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
 # a person read short in most frames (head or legs lost to the background) reads right in the
 # few others, as much above (CCTV stand-in: 1.72-1.80 m frames of a 1.817 m man over 1.52 m
 # ones). So a run of frames (one after another among the used ones) over MERGED_ABOVE_M above the
-# person's median is dropped where some of it reads taller than people are (MAX_STANDING_M).
+# person's median is dropped where some of it reads taller than people are (MAX_STANDING_M), or
+# where the person's pixels reach far beyond the detector's box on them: their head-to-sole length
+# over the box's height (box_ratio) is, over the run, MERGED_BOX_RATIO times the person's (median).
+# Fresh seed 47: a 1.598 m walker, her silhouette joined with the legs of one cut by the frame's
+# bottom in front of her, read 1.79-1.85 m in 6 of her 43 used frames (ratio 1.27-1.37 there,
+# 0.95-1.05 elsewhere), and 1.676 m in all. The stand-in's man read right in his few tall frames,
+# where his pixels matched the box.
 MERGED_ABOVE_M = 0.15
 MERGED_MAX_SHARE = 0.4
+MERGED_BOX_RATIO = 1.2
 
 
 def without_merged_frames(record: PersonRecord, min_used: int, above_m: float = MERGED_ABOVE_M,
                           max_share: float = MERGED_MAX_SHARE, mark_rows: bool = True) -> PersonRecord:
     """The record without runs of used frames that read over ``above_m`` above the person's median
-    height, some of them over MAX_STANDING_M, where those are at most ``max_share`` of the used
+    height, some of them over MAX_STANDING_M or with a box_ratio MERGED_BOX_RATIO times the
+    person's (median over the run and the person), where those are at most ``max_share`` of the used
     frames (two people merged, see above); their rows are marked not used ("implausible") with
     ``mark_rows`` (a running summary needs no rows). The frames judged are those the height will
     come from (:func:`height_basis`): a person standing from the start, read short against the
@@ -625,10 +633,13 @@ def without_merged_frames(record: PersonRecord, min_used: int, above_m: float = 
     if not len(heights):
         return record
     high = heights > float(np.median(heights)) + above_m
+    ratios = np.asarray(basis.box_ratios, float)[order]
+    typical = box_ratio(basis)
     merged = np.zeros(len(heights), bool)
     edges = np.flatnonzero(np.diff(np.r_[0, high.astype(int), 0]))
     for a, b in zip(edges[::2], edges[1::2]):  # runs of high frames, one after another
-        if heights[a:b].max() > MAX_STANDING_M:
+        boxed = ratios[a:b][np.isfinite(ratios[a:b])]
+        if heights[a:b].max() > MAX_STANDING_M or (len(boxed) and np.median(boxed) > MERGED_BOX_RATIO * typical):
             merged[a:b] = True
     if not merged.any() or merged.sum() > max_share * len(heights):
         return record
