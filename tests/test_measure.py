@@ -555,6 +555,13 @@ def test_someone_who_comes_out_from_behind_a_walker_is_a_person_not_a_fragment()
     few = _walker_record(out[:17], [b for _, b, *_ in behind.rows][:17])
     few.rows = behind.rows  # seen to the end, but only 17 frames used: too few for someone hidden
     assert is_fragment(few, 88, size, last_frame=199, others=[front, few])
+    # near the camera, their heads 30 px under the frame's top (less than a box width, rendered
+    # fresh seed 101: a 1.617 m walker read with the head of the 1.866 m one behind, +12.3 cm)
+    tall_front = _walker_record(list(range(0, 200)), [[400 - 2 * f, 40, 460 - 2 * f, 400] for f in range(200)])
+    tall_behind = _walker_record(out, [[150 - 1.5 * (f - 150), 30, 200 - 1.5 * (f - 150), 380] for f in out])
+    assert came_out_from_behind(tall_behind, {1: tall_front, 2: tall_behind}, size, 88) == (150, 1)
+    at_top = _walker_record(out, [[150 - 1.5 * (f - 150), 5, 200 - 1.5 * (f - 150), 380] for f in out])
+    assert came_out_from_behind(at_top, {1: tall_front, 2: at_top}, size, 88) is None  # cut by the top: may be coming in
 
 
 def test_the_frames_in_which_someone_hid_behind_a_walker_are_not_their_height():

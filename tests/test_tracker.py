@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from stature.tracker import EXIT_MARGIN, SPLIT_STRIKES, UNMATCHED, Track, Tracker, at_image_side, box_iou, overlap_ratio
+from stature.tracker import EXIT_MARGIN, UNMATCHED, Track, Tracker, at_image_side, box_iou, overlap_ratio
 
 
 def _person(x_m, y_m, height_px=None):
@@ -278,14 +278,32 @@ def test_a_still_person_measured_against_a_guess_is_joined_by_their_walk_from_wh
 
 def test_a_track_that_goes_on_with_someone_else_is_split():
     """Two people meet; the detector sees one of them afterwards, in the other's clothes: the track
-    is split after a few frames instead of mixing the two people."""
+    is split after a few frames instead of mixing the two people, back to the first frame that
+    looked unlike it (rendered fresh seed 101: a track that went on with the walker it crossed
+    for 5 frames kept them, and its own walker, tracked afresh, was reported twice). The rows
+    recorded since then go to the new id."""
+    from stature.result import FrameRow, Recorder
+
     red, black = _look(RED, JEANS), _look(BLACK, BLACK)
     frames = [[(*_person(-2.0 + 0.05 * f, 6), red if f < 30 else black)] for f in range(45)]
     t = Tracker(min_hits=2, max_gap=5)
-    _run_looks(t, frames)
+    recorder = Recorder()
+    for f, dets in enumerate(frames):
+        boxes = np.array([d[0] for d in dets])
+        keys = t.update(f, boxes, np.array([d[1] for d in dets]), 0.6, looks=np.array([d[2] for d in dets]))
+        for old, new, since in t.splits:
+            recorder.split(old, new, since)
+        t.splits.clear()
+        for k, key in enumerate(keys):
+            recorder.add(int(key), t.public_id(int(key)), FrameRow(f, boxes[k], np.zeros(2), np.zeros(2),
+                                                                   1.80 if f < 30 else 1.60, True, "", 0.01, 0.001))
     tracks = t.finish()
     assert [tr.id for tr in tracks] == [1, 2]
-    assert 30 <= tracks[0].last_frame < 30 + SPLIT_STRIKES and tracks[1].first_frame == tracks[0].last_frame + 1
+    assert tracks[0].last_frame == 29 and tracks[1].first_frame == 30
+    assert abs(tracks[0].pos[0] - (-2.0 + 0.05 * 29)) < 0.05  # it ends where its person was last seen
+    first, second = recorder.people[1], recorder.people[2]
+    assert (first.first_frame, first.last_frame, second.first_frame, second.last_frame) == (0, 29, 30, 44)
+    assert set(first.heights) == {1.80} and set(second.heights) == {1.60} and second.seen == 15
 
 
 def test_a_sole_that_jumps_inside_an_unmoved_box_keeps_the_track():

@@ -599,6 +599,9 @@ def _track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tra
     looks = describe(frame, tight, mask, usable=[not c.reason and not c.beside for c in candidates])  # people standing apart
     keys = tracker.update(index, boxes, positions, gates, reliable=reliable, features=torso_colours(frame, boxes),
                           looks=looks, crowded=occluded, starts=starts, groups=[c.beside for c in candidates])
+    for person_id, new_id, since in tracker.splits:  # a track that went on with someone else since then
+        recorder.split(person_id, new_id, since)
+    tracker.splits.clear()
     if two_headed is not None:
         for key, two in zip(keys, paired):
             if key >= 0:

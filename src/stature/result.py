@@ -137,6 +137,32 @@ class PersonRecord:
                 self.top_cut.append(row.frame)
         self.rows.append(row.frame, row.box, row.height_m if row.used else None, row.used, row.reason)
 
+    def split_off(self, frame: int) -> "PersonRecord":
+        """Take this record's rows from ``frame`` on out of it, into a new record returned (a
+        track that went on with someone else: those frames are theirs)."""
+        later = PersonRecord()
+        keep = np.array([f < frame for f in self.frames], bool)
+        for name in ("frames", "heights", "m_per_px", "calibration_sigma", "speeds", "ground_m", "dh_per_m", "along",
+                     "box_ratios", "guessed"):
+            values = getattr(self, name)
+            setattr(later, name, array(values.typecode, (v for v, k in zip(values, keep) if not k)))
+            setattr(self, name, array(values.typecode, (v for v, k in zip(values, keep) if k)))
+        later.top_cut = array("l", (f for f in self.top_cut if f >= frame))
+        self.top_cut = array("l", (f for f in self.top_cut if f < frame))
+        self.rows, later.rows = self.rows.split(frame)
+        for rec in (self, later):
+            rows = list(rec.rows)
+            rec.seen = len(rows)
+            rec.first_frame = rows[0][0] if rows else -1
+            rec.last_frame = rows[-1][0] if rows else -1
+            rec.not_used = {}
+            for _, _, _, used, reason in rows:
+                if not used:
+                    rec.not_used[reason] = rec.not_used.get(reason, 0) + 1
+            rec.recent = list(rec.heights)[-15:]  # (PersonRecord.check's window)
+        later.max_score = self.max_score  # (not kept per frame)
+        return later
+
     def absorb(self, other: "PersonRecord") -> None:
         """Add a later fragment of the same person."""
         self.frames += other.frames
@@ -199,6 +225,18 @@ class RowLog:
                 out.used[k], out.heights[k], out.codes[k] = False, float("nan"), self._reasons.index(reason)
         return out
 
+    def split(self, frame: int) -> "tuple[RowLog, RowLog]":
+        """The rows before ``frame`` and those from it on, as two logs."""
+        before, after = RowLog(), RowLog()
+        for k, f in enumerate(self.frames):
+            out = before if f < frame else after
+            out.frames.append(f)
+            out.boxes.extend(self.boxes[4 * k:4 * k + 4])
+            out.heights.append(self.heights[k])
+            out.used.append(self.used[k])
+            out.codes.append(self.codes[k])
+        return before, after
+
     def __iadd__(self, other: "RowLog") -> "RowLog":
         self.frames += other.frames
         self.boxes += other.boxes
@@ -224,6 +262,12 @@ class Recorder:
         for early in self._pending.pop(key, []):
             self._write(person_id, early)
         self._write(person_id, row)
+
+    def split(self, person_id: int, new_id: int, frame: int) -> None:
+        """The rows of ``person_id`` from ``frame`` on are ``new_id``'s (its track went on with
+        someone else: ``Tracker.splits``). The CSV keeps them under the id they were written with."""
+        if person_id in self.people and new_id not in self.people:
+            self.people[new_id] = self.people[person_id].split_off(frame)
 
     def forget(self, alive_keys: set[int]) -> None:
         """Drop the waiting rows of tracks that died unconfirmed (flicker, not people)."""
@@ -427,8 +471,9 @@ def came_out_from_behind(record: PersonRecord, others: dict, frame_size, window:
         return None
     rows = sorted(record.rows, key=lambda r: r[0])
     first, first_box = rows[0][0], rows[0][1]
-    if first <= EDGE_FRAMES or _near_side(first_box, frame_size):
-        return None
+    if first <= EDGE_FRAMES or at_image_side(first_box, frame_size) \
+            or at_image_side(first_box, frame_size, top=False, reach_px=first_box[2] - first_box[0]):
+        return None  # (the top only within the margin: a tall person near the camera has their head near it)
     by_record = {id(rec): pid for pid, rec in others.items() if rec is not record}
     rest = [rec for rec in others.values() if rec is not record]
     if _continues_someone(first, first_box, rest, window):

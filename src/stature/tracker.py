@@ -11,8 +11,9 @@ BOX_MATCH_REACH gates off where its box overlaps the predicted one (far away a p
 row is a lot of ground). A crowded detection whose box ends well above the predicted bottom (the
 feet hidden behind someone) is matched but does not move its track. A detection without a
 position (NaN) is matched by box overlap alone. A track whose detections stop looking like it
-(SPLIT_STRIKES usable frames in a row) went on with someone else after a crowd: it is split, the
-rest is a new person. A track that has stood in one place is held there while its detection is
+(SPLIT_STRIKES usable frames in a row) went on with someone else after a crowd: it is split back
+to the first of those frames that looks like the one it went on with, and the rest is a new
+person (``Tracker.splits`` says so, for the frames already recorded). A track that has stood in one place is held there while its detection is
 crowded (someone walking past in front or behind: the box and the sole are theirs), so it does
 not go off with the passer-by.
 
@@ -46,6 +47,10 @@ MIN_LOOKS = 5  # usable frames a track needs before its look is trusted (matchin
 SPLIT_LOOK_DISTANCE = 0.4  # a detection further from a track's recent or first look (appearance.distance) ...
 # (0.5 let vtest.avi's jeans man's track go on with the man beside him, 0.37-0.46 apart)
 SPLIT_STRIKES = 5  # ... on so many usable frames in a row is someone else: the track is split
+# back to the first of those frames from which on all look like the last one (this close: the one
+# it went on with; vtest.avi: a walker's strikes 0.08-0.12 from each other, 0.25 from the first,
+# 11 frames before them, on a passer-by's box)
+SAME_LOOK_DISTANCE = 0.2
 MAX_LOOK_DISTANCE = 0.45  # fragments: colour histograms further apart (appearance.distance) are other people
 # (vtest.avi: one person's looks across a gap 0.20-0.33 apart, and up to 0.43 where one end was in a group)
 MAX_JOIN_COST = 2.0  # fragments: the most a join may cost (squared reach, look, height shares + gap share)
@@ -78,6 +83,10 @@ class Track:
     feature: np.ndarray | None = None  # running mean appearance (e.g. the torso's colour)
     looks: Looks = field(default_factory=Looks)  # colour histograms at its start and end (appearance.py)
     look_strikes: int = 0  # usable frames in a row that look unlike the track's recent ones
+    # the track's state before those strikes (last frame, position, box, velocities) and each
+    # strike's (frame, box, position, look): a split goes back to them (Tracker._split)
+    strike_state: tuple | None = None
+    strikes: list = field(default_factory=list)
     recent: deque = field(default_factory=lambda: deque(maxlen=STILL_FRAMES))  # its last filtered positions
     side: tuple | None = None  # (frame, image x) where it was last one of people side by side
 
@@ -114,6 +123,7 @@ class Tracker:
         self.max_feature_distance = float(max_feature_distance)
         self.tracks: list[Track] = []
         self.ended: list[Track] = []
+        self.splits: list[tuple[int, int, int]] = []  # (id, new id, from frame) of the tracks split (see _split)
         self._next_key = 0
         self._next_id = 1
 
@@ -145,7 +155,7 @@ class Tracker:
         changed = []
         for r, c in zip(rows, cols):
             t = self.tracks[r]
-            if looks is not None and reliable[c] and self._looks_changed(t, looks[c]):
+            if looks is not None and reliable[c] and self._looks_changed(t, looks[c], frame, boxes[c], positions[c]):
                 changed.append((t, c))  # someone else now: the track switched people in a crowd
                 continue
             if crowded[c] and t.still:
@@ -449,20 +459,30 @@ class Tracker:
             return True  # the box is where predicted: the position's jump is the sole's noise
         return float(np.linalg.norm(pos - pred)) <= 0.5 * max(gate, t.gate) or t.misses > 0
 
-    def _looks_changed(self, t: Track, descriptor: np.ndarray) -> bool:
+    def _looks_changed(self, t: Track, descriptor: np.ndarray, frame: int = -1, box=None, pos=None) -> bool:
         """Does a detection matched to ``t`` look unlike the track's recent frames, for the
-        SPLIT_STRIKES-th usable frame in a row? (Counts the strikes.)"""
+        SPLIT_STRIKES-th usable frame in a row? (Counts the strikes, and keeps where they began:
+        each strike's ``frame``, the detection's ``box`` and ``pos``, and the track's state before them.)"""
         if t.looks.count < MIN_LOOKS or not np.all(np.isfinite(descriptor)):
             return False
         if max(distance(t.looks.last, descriptor), distance(t.looks.first, descriptor)) <= SPLIT_LOOK_DISTANCE:
-            t.look_strikes = 0
+            t.look_strikes, t.strike_state, t.strikes = 0, None, []
             return False
+        if box is not None:
+            if not t.look_strikes:
+                t.strike_state = (t.last_frame, t.pos.copy(), t.box.copy(), t.vel.copy(), t.box_vel.copy())
+                t.strikes = []
+            t.strikes.append((frame, np.array(box, float), np.array(pos, float), np.array(descriptor, float)))
         t.look_strikes += 1
         return t.look_strikes >= SPLIT_STRIKES
 
     def _split(self, t: Track, frame: int, box, pos, gate, feature, descriptor) -> Track:
         """End ``t`` (its person was lost in a crowd and it went on with someone else) and go on
-        with a new confirmed track from this detection."""
+        with a new confirmed track from this detection. Both go back to where the strikes began
+        (:meth:`_looks_changed`): ``t`` ends as it was before them, the new track begins at the
+        first of them that looks like the person it goes on with, and ``splits`` gets ``(t's id,
+        the new id, that frame)``: the frames from then on are the other person's
+        (:meth:`result.Recorder.split` moves them)."""
         self.tracks.remove(t)
         self.ended.append(t)
         new = self._start(frame, box, pos, gate)
@@ -472,6 +492,17 @@ class Tracker:
             self._next_id += 1
         new.feature = None if feature is None else np.asarray(feature, float).copy()
         new.looks.add(descriptor)
+        if t.strike_state is not None and t.strikes:
+            t.last_frame, t.pos, t.box, t.vel, t.box_vel = t.strike_state
+            now = t.strikes[-1][3]
+            k = len(t.strikes) - 1  # the first strike from which on all look like the last one
+            while k > 0 and all(distance(d, now) <= SAME_LOOK_DISTANCE for *_, d in t.strikes[k - 1:]):
+                k -= 1
+            since, first_box, first_pos, _ = t.strikes[k]
+            new.first_frame, new.start_box = since, first_box
+            new.start_pos = first_pos if np.all(np.isfinite(first_pos)) else new.start_pos
+            if t.confirmed:
+                self.splits.append((t.id, new.id, since))
         return new
 
     def _hold(self, t: Track, frame: int) -> None:
