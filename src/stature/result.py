@@ -74,6 +74,12 @@ class FrameRow:
     guessed: bool = False  # the head top or the sole located against background never seen empty (a guess)
 
 
+# PersonRecord's arrays with one value per used frame (kept, dropped and split together)
+PER_USED_FRAME = ("frames", "heights", "m_per_px", "calibration_sigma", "speeds", "ground_m", "dh_per_m", "along",
+                  "box_ratios", "guessed")
+RECENT_FRAMES = 15  # PersonRecord.check's window
+
+
 @dataclass
 class PersonRecord:
     """Everything kept in memory for one track: compact arrays of its used frames and counts."""
@@ -97,7 +103,7 @@ class PersonRecord:
     rows: "RowLog" = field(default_factory=lambda: RowLog())  # compact per-frame rows for RESULT.json
     recent: list = field(default_factory=list)  # heights of the last frames that could be used (see check)
 
-    def check(self, row: FrameRow, tolerance_m: float = 0.08, warm_up: int = 5, window: int = 15) -> None:
+    def check(self, row: FrameRow, tolerance_m: float = 0.08, warm_up: int = 5, window: int = RECENT_FRAMES) -> None:
         """A frame whose height is far from this person's recent heights is a failed measurement
         (e.g. two people's pixels merged into one silhouette): not used. "Recent" are the last
         ``window`` frames that could be used, kept or not: a few bad frames first (a box that cut
@@ -142,8 +148,7 @@ class PersonRecord:
         track that went on with someone else: those frames are theirs)."""
         later = PersonRecord()
         keep = np.array([f < frame for f in self.frames], bool)
-        for name in ("frames", "heights", "m_per_px", "calibration_sigma", "speeds", "ground_m", "dh_per_m", "along",
-                     "box_ratios", "guessed"):
+        for name in PER_USED_FRAME:
             values = getattr(self, name)
             setattr(later, name, array(values.typecode, (v for v, k in zip(values, keep) if not k)))
             setattr(self, name, array(values.typecode, (v for v, k in zip(values, keep) if k)))
@@ -159,22 +164,14 @@ class PersonRecord:
             for _, _, _, used, reason in rows:
                 if not used:
                     rec.not_used[reason] = rec.not_used.get(reason, 0) + 1
-            rec.recent = list(rec.heights)[-15:]  # (PersonRecord.check's window)
+            rec.recent = list(rec.heights)[-RECENT_FRAMES:]
         later.max_score = self.max_score  # (not kept per frame)
         return later
 
     def absorb(self, other: "PersonRecord") -> None:
         """Add a later fragment of the same person."""
-        self.frames += other.frames
-        self.heights += other.heights
-        self.m_per_px += other.m_per_px
-        self.calibration_sigma += other.calibration_sigma
-        self.speeds += other.speeds
-        self.ground_m += other.ground_m
-        self.dh_per_m += other.dh_per_m
-        self.along += other.along
-        self.box_ratios += other.box_ratios
-        self.guessed += other.guessed
+        for name in PER_USED_FRAME:
+            getattr(self, name).extend(getattr(other, name))
         self.top_cut += other.top_cut
         self.seen += other.seen
         self.max_score = max(self.max_score, other.max_score)
@@ -699,8 +696,7 @@ def _with_used_frames(record: PersonRecord, keep: np.ndarray, reason: str | None
     others are counted in ``not_used`` for it, and their rows marked so (with ``mark_rows``)."""
     out = replace(record)
     dropped = sorted(set(record.frames) - {record.frames[k] for k in keep})
-    for name in ("frames", "heights", "m_per_px", "calibration_sigma", "speeds", "ground_m", "dh_per_m", "along",
-                 "box_ratios", "guessed"):
+    for name in PER_USED_FRAME:
         values = getattr(record, name)
         setattr(out, name, array(values.typecode, (values[k] for k in keep)))
     if reason and dropped:

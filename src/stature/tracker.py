@@ -13,9 +13,9 @@ feet hidden behind someone) is matched but does not move its track. A detection 
 position (NaN) is matched by box overlap alone. A track whose detections stop looking like it
 (SPLIT_STRIKES usable frames in a row) went on with someone else after a crowd: it is split back
 to the first of those frames that looks like the one it went on with, and the rest is a new
-person (``Tracker.splits`` says so, for the frames already recorded). A track that has stood in one place is held there while its detection is
-crowded (someone walking past in front or behind: the box and the sole are theirs), so it does
-not go off with the passer-by.
+person (``Tracker.splits`` says so, for the frames already recorded). A track that has stood in
+one place is held there while its detection is crowded (someone walking past in front or behind:
+the box and the sole are theirs), so it does not go off with the passer-by.
 
 A new track is tentative until it has ``min_hits`` hits, and dies at its first miss while
 tentative (flicker never becomes a person). A confirmed track coasts on its prediction through
@@ -496,7 +496,7 @@ class Tracker:
             t.last_frame, t.pos, t.box, t.vel, t.box_vel = t.strike_state
             now = t.strikes[-1][3]
             k = len(t.strikes) - 1  # the first strike from which on all look like the last one
-            while k > 0 and all(distance(d, now) <= SAME_LOOK_DISTANCE for *_, d in t.strikes[k - 1:]):
+            while k > 0 and distance(t.strikes[k - 1][3], now) <= SAME_LOOK_DISTANCE:
                 k -= 1
             since, first_box, first_pos, _ = t.strikes[k]
             new.first_frame, new.start_box = since, first_box
