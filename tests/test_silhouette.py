@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from _figure import render_figure
+from _figure import Figure, render_figure
 from stature.motion import make_motion
 from stature.silhouette import locate_person
 
@@ -409,3 +409,37 @@ def test_a_rolled_person_with_arms_out_is_cut_by_the_bottom_only_where_their_pix
         assert s.touches_edge == cut
         if not cut:
             assert s.box[3] > 713 and abs(s.sole[1] - fig.sole[1]) < 0.5  # the corner's, not the shoes'
+
+
+def test_a_detectors_box_that_runs_on_to_the_frames_bottom_just_under_the_shoes_cuts_only_among_others():
+    """The detector's box often runs on to the frame's last row when the shoes are a few pixels
+    above it (fresh 103-4: shoes 7-11 px above the bottom of 720 rows, 275 px tall, never
+    measured). Shoes 6 px above the bottom of a figure 150 px tall, its box to the last row: whole
+    when no other box is near it, cut when one is (a pair's merged legs may reach down there); shoes
+    15 px above the bottom (10 % of the height) under a box to the last row: cut, alone too."""
+    from stature.candidates import Candidate
+    from stature.pipeline import MeasureOptions, _measure_silhouettes
+
+    class Upright:
+        def up(self, point):
+            return np.array([0.0, -1.0])
+
+    for lift, whole in ((6.0, True), (15.0, False)):
+        rng = np.random.default_rng(7)
+        fig = render_figure(top=(60.3, 240 - 150 - lift), height=150, size=(320, 240), rng=rng)
+        mask, bg = _mask(fig, rng)
+        box = np.r_[fig.box[0] - 4, fig.box[1] - 3, fig.box[2] + 4, 240.0]
+        s = locate_person(fig.image, mask, bg, box, fig.up)
+        assert s.touches_edge and s.box_cut_only == whole
+        alone = _measure_silhouettes(fig.image, mask, bg, [Candidate(box, 0.9, "detector")], Upright(),
+                                     MeasureOptions())
+        assert [c.reason for c in alone] == ["" if whole else "cut by edge"]
+        if whole:
+            assert abs(_errors(fig, alone[0].silhouette)[1]) < 1.0  # the sole, to the pixel
+            other = render_figure(top=(112.3, 40.0), height=150, size=(320, 240), background=fig.image, rng=rng)
+            mask, bg = _mask(Figure(other.image, fig.background, other.head, other.sole, other.up, other.box), rng)
+            near = np.r_[other.box[:2] - [4, 3], other.box[2:] + [4, 3]]  # 2 px of ground between the boxes
+            both = _measure_silhouettes(other.image, mask, bg, [Candidate(box, 0.9, "detector"),
+                                                                Candidate(near, 0.9, "detector")], Upright(),
+                                        MeasureOptions())
+            assert both[0].reason == "cut by edge"

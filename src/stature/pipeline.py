@@ -524,6 +524,8 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
     kept = split_pairs(frame, mask, background, kept, meter, coarse_mask, unseen, together)
     kept = one_per_silhouette(kept)
     kept = without_boxes_over_pairs(kept)
+    if len(kept) == 1:
+        _whole_if_only_the_box_cuts(kept[0])
     if len(kept) > 1:  # people whose regions overlap: their pixels may merge, use neither ...
         regions = enlarge_boxes(np.array([c.silhouette.box for c in kept]), 0.05)
         overlap = overlap_ratio(regions, regions)
@@ -534,6 +536,8 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
         for k, c in enumerate(kept):
             hits = np.flatnonzero(overlap[k] > 0)
             close = np.flatnonzero(near[k] | (overlap[k] > 0))
+            if not len(close):
+                _whole_if_only_the_box_cuts(c)
             apart = [j for j in close if not c.reason and c.silhouette.heads == 1
                      and seen_apart(c.silhouette, kept[j].silhouette)]
             if len(hits) and not c.reason and not clear_in_front(c.silhouette, boxes[hits]):
@@ -543,6 +547,14 @@ def _measure_silhouettes(frame, mask, background, candidates, meter: HeightMeter
             elif not c.reason:
                 c.apart = boxes[apart]
     return kept
+
+
+def _whole_if_only_the_box_cuts(c: Candidate) -> None:
+    """A candidate no one is near whose only cut is the detector's box reaching the frame's bottom
+    just under their shoes (``Silhouette.box_cut_only``) is seen whole."""
+    s = c.silhouette
+    if c.reason == "cut by edge" and s.box_cut_only:
+        c.reason = "not upright" if not s.upright else ("occluded" if s.heads > 1 else "")
 
 
 NEAR_PAD = 0.1  # boxes grown by this share that overlap are near each other (as in Tracker.touched)

@@ -35,6 +35,10 @@ UPPER_FRACTION = 0.7  # shadow labels count as person above this fraction of the
 EDGE_MARGIN_PX = 2.0  # a person whose pixels come this close to the frame's edge is cut by it ...
 EDGE_MARGIN_FRAC = 0.008  # ... a sole this share of the frame's height from its bottom too (coding blurs
 # the last rows: feet cut by the bottom edge left 3 px of ground showing at 720p, read 1.56 m for 1.81 m)
+BOX_BOTTOM_GAP = 0.05  # (of the height) shoes this near the frame's bottom: a detector's box that runs
+# on to it does not alone make the person cut (fresh 103-4: shoes 7-11 px above the bottom of 720 rows,
+# 275 px tall, the box always to the last row: never measured). Only for someone no other box is near:
+# vtest.avi's blonde woman walking at the bottom with her pair lost her track where it applied to all
 MAX_TILT_DEG = 20.0  # of the upper body's axis (a walker's legs are never upright)
 MIN_ASPECT = 1.2  # height / width of an upright person (a walker's stride is wide)
 HEAD_FRACTION = 0.15  # the top part of the silhouette that is cleaned of specks and spurs ...
@@ -65,6 +69,9 @@ class Silhouette:
     # ``pixels_in_image`` (None without a mask)
     pixels: np.ndarray | None = field(default=None, compare=False, repr=False)
     region: "_Upright | None" = field(default=None, compare=False, repr=False)
+    # cut only in that the detector's box reaches the frame's bottom, the person's pixels ending
+    # within BOX_BOTTOM_GAP of their height above it: whole if no one else is near (the pipeline decides)
+    box_cut_only: bool = False
 
     @property
     def heads(self) -> int:
@@ -138,17 +145,20 @@ def locate_person(frame: np.ndarray, mask: np.ndarray | None, background: np.nda
     height_px = float(bottom - top_y)
     near = _near_outside(inside)
     lowest = _lowest_edge(person, rows, cols, region)
-    touches = _touches_edge(person, inside, near=near) or _box_at_edge(box, (w_img, h_img)) \
-        or lowest >= near_bottom or box[3] >= near_bottom or _head_runs_out(m, near, top_x, top_y, height_px) \
+    cut = _touches_edge(person, inside, near=near) or _box_at_side_or_top(box, (w_img, h_img)) \
+        or lowest >= near_bottom or _head_runs_out(m, near, top_x, top_y, height_px) \
         or _feet_run_out(person_like, person, cols, rows[-1], height_px, near) \
         or _headless_at_top(person, inside, top_x, top_y, height_px)
+    box_at_bottom = bool(box[3] >= near_bottom)
+    box_cut_only = not cut and box_at_bottom and h_img - lowest <= BOX_BOTTOM_GAP * height_px
     width_px = float(cols[-1] - cols[0] + 1)
     upright = height_px / max(width_px, 1.0) >= MIN_ASPECT and _tilt_deg(person[:int(top_y + height_px / 2)]) <= MAX_TILT_DEG
     cx0, cy0, cx1, cy1 = core_box
     fg = float(person[max(0, cy0):cy1, max(0, cx0):cx1].mean()) if cy1 > cy0 and cx1 > cx0 else 0.0
     _, dips = head_peaks(person)
     splits = tuple(float(region.to_image(np.array([[d, top_y]]))[0, 0]) for d in dips)
-    return Silhouette(head, sole, tight, height_px, fg, touches, upright, splits, person, region)
+    return Silhouette(head, sole, tight, height_px, fg, cut or box_at_bottom, upright, splits, person, region,
+                      box_cut_only)
 
 
 APART_PX = 4.0  # people whose pixels come no closer than this are seen apart (2 px: vtest.avi 100 matched of 114, 4 px: 102)
@@ -641,9 +651,14 @@ def _headless_at_top(person: np.ndarray, inside: np.ndarray, top_x: float, top_y
     return (run[-1] - run[0] + 1) / height_px > HEADLESS_TOP_WIDTH
 
 
+def _box_at_side_or_top(box: np.ndarray, size, margin: float = EDGE_MARGIN_PX) -> bool:
+    """Does the detector's box reach the frame's left, right or top edge (the bottom: see BOX_BOTTOM_GAP)?"""
+    w, _ = size
+    return bool(box[0] <= margin or box[1] <= margin or box[2] >= w - 1 - margin)
+
+
 def _box_at_edge(box: np.ndarray, size, margin: float = EDGE_MARGIN_PX) -> bool:
-    w, h = size
-    return bool(box[0] <= margin or box[1] <= margin or box[2] >= w - 1 - margin or box[3] >= h - 1 - margin)
+    return _box_at_side_or_top(box, size, margin) or bool(box[3] >= size[1] - 1 - margin)
 
 
 SECOND_HEAD_APART = 0.15  # a second head is this far (of the height) beside the first ...
