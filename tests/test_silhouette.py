@@ -161,6 +161,30 @@ def test_grey_hair_above_a_row_that_matched_the_background_is_still_the_head():
     assert abs(_errors(fig, s)[0]) < 0.5
 
 
+def test_grey_hair_split_into_pieces_by_the_guess_is_still_the_head():
+    """Fresh seed 107: before a painted-in guess a still man's grey hair (MOG2: shadow) fell
+    apart where it matched the guess, a column through the hair and rows between hair and face,
+    into pieces narrower than the head's cleaning disk; the opening took them all and his head
+    top read 8.7 px low (-4.3 cm). Pieces that outlive a smaller opening and touch the head stay."""
+    rng = np.random.default_rng(3)
+    H = 420
+    bg = np.full((H + 100, 260, 3), 170, np.uint8)
+    fig = render_figure(top=(130.3, 40.4), height=H, size=(260, H + 100), background=bg,
+                        colours={"hair": (120, 120, 120)}, rng=rng)
+    mask, model_bg = _mask(fig, rng)
+    r = 0.065 * H  # the head's radius; the face's top is 0.35 r below the hair's
+    x, y = int(fig.head[0]), int(fig.head[1])
+    holed = mask.copy()
+    holed[y:y + int(0.5 * r), x - 2:x + 2] = 0  # a column of hair matched the guess ...
+    face_top = y + int(round(0.35 * r))
+    holed[face_top - 1:face_top + 1, x - int(0.6 * r):x + int(0.6 * r)] = 0  # ... and two rows above the face
+    guess = np.zeros(mask.shape, bool)
+    x0, y0, x1, y1 = fig.box.astype(int)
+    guess[y0 - 5:y1, x0:x1] = True  # where the person stood in every sample
+    s = locate_person(fig.image, holed, model_bg, fig.box, fig.up, unseen=guess)
+    assert abs(_errors(fig, s)[0]) < 1.0  # 4.5 px low without
+
+
 def test_head_whose_face_matched_the_background_is_kept():
     """Only the hair passed as foreground: the face and neck (there in the image, unlike the
     background) are a gap in the mask; the hair above it is still the head top. A speck as far

@@ -277,6 +277,8 @@ def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, 
         closed = cv2.morphologyEx(head, cv2.MORPH_CLOSE, _ROW_GAP_KERNEL)
         head = np.where(guess[:head_end], closed, head)
     opened = cv2.morphologyEx(head, cv2.MORPH_OPEN, disk)
+    if guess is not None and guess[:head_end].any():
+        opened = _with_hair_kept(head, opened, guess[:head_end], k)
     person[:head_end] = opened.astype(bool)
     if not person.any():  # a small speck of a blob: the opening took it all
         return None, None
@@ -289,6 +291,40 @@ def _person_pixels(m: np.ndarray, img: np.ndarray, bg: np.ndarray | None, core, 
     if cut is not person:
         kept, cut = _with_feet_rejoined(kept, cut, person, core, box)
     return _with_head_above(kept, cut, img, bg, box), cut
+
+
+HAIR_OPENING = 1 / 3  # of the head's disk: hair pieces wide enough for a disk this much smaller are kept
+
+
+def _with_hair_kept(head: np.ndarray, opened: np.ndarray, guess: np.ndarray, k: int) -> np.ndarray:
+    """Where the background is a painted-in guess (behind a still person), grey hair (MOG2:
+    shadow) that matched it in places falls apart into pieces narrower than the head's disk
+    (``k`` px), and the opening takes them all: on fresh seed 107 a column 4 px wide split a
+    still man's white hair in two and his head top read 8.7 px low (-4.3 cm). Pieces of the
+    guess's part that the opening took are given back where each alone is wide enough for a disk
+    a third as wide (at least 5 px), lies within the head's width near its top and touches the
+    head. Not kept: the guess's halo, a band of foreground 2-5 px wide along a still head's
+    outline (taken whole, low-cam-1.0's still woman read -0.3 -> +2.0 cm), and strips beside the
+    head where the guess differs from the scene (fresh 47-1's still man, -0.3 -> +1.8 cm)."""
+    small_k = max(5, int(round(HAIR_OPENING * k)) | 1)
+    if small_k >= k:  # a small person's disk is already this small
+        return opened
+    small_disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (small_k, small_k))
+    kept = opened.astype(bool)
+    rows = np.flatnonzero(kept.any(axis=1))
+    if not len(rows):
+        return opened
+    cols = np.flatnonzero(kept[rows[0]:rows[0] + k // 2 + 1].any(axis=0))  # the head's width near its top
+    small = cv2.morphologyEx(head, cv2.MORPH_OPEN, small_disk).astype(bool)
+    pieces = (small & ~kept & guess).astype(np.uint8)
+    pieces = cv2.morphologyEx(pieces, cv2.MORPH_OPEN, small_disk)  # each wide enough alone (no band along the head)
+    pieces[:, :cols[0]] = 0
+    pieces[:, cols[-1] + 1:] = 0
+    n, labels = cv2.connectedComponents(pieces | opened, connectivity=8)
+    touching = np.zeros(n, bool)
+    touching[labels[kept]] = True
+    touching[0] = False
+    return (kept | (touching[labels] & (pieces > 0))).astype(np.uint8)
 
 
 FEET_GAP = 0.05  # person-like pixels this close (of the height) under a silhouette's bottom ...
