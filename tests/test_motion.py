@@ -276,6 +276,31 @@ def test_a_person_who_stood_and_left_during_the_samples_leaves_the_place_seen_em
     assert np.median(np.abs(background[10:30, 10:18].astype(int) - bg[10:30, 10:18])) < 10
 
 
+def test_a_still_person_who_sways_in_the_last_sample_is_not_taken_for_the_place_seen_empty():
+    """A person standing through all 8 samples (found in three) sways a pixel in the last one: that
+    sample differs a little more from the others than a still box may (``max_change``), but far
+    less than the place seen empty would. It still gets their box: given none, it is the one sample
+    that sees their place, and the median would keep them in the background (the CCTV stand-in's
+    still woman in view from frame 0: never measured nor tracked until she walked)."""
+    from stature.motion import background_and_unseen
+    from stature.pipeline import EMPTY_CHANGE, still_boxes_everywhere
+
+    bg, frame = _scene(8, noise=1.0)
+    frames = [frame(person_at=(10, 10)) for _ in range(8)]
+    swayed = frames[-1].astype(float)  # the right side a pixel further right, the left blurred
+    swayed[10:30, 17], swayed[10:30, 18], swayed[10:30, 16] = bg[10:30, 17], (30, 40, 200), (45, 75, 185)
+    frames[-1] = swayed.astype(np.uint8)
+    boxes = [np.array([[8.0, 8, 20, 32]]) if i % 3 == 0 else np.zeros((0, 4)) for i in range(8)]
+    crops = np.stack([f[8:32:2, 8:20:2] for f in frames]).astype(np.float32)
+    change = np.abs(crops - np.median(crops, axis=0)).mean(axis=(1, 2, 3))[-1]
+    assert 6.0 < change < EMPTY_CHANGE * 6.0  # swayed: over max_change, well under the place empty
+    out = still_boxes_everywhere(frames, boxes)
+    assert [len(b) for b in out] == [1] * 8
+    background, unseen = background_and_unseen(frames, out)
+    assert unseen[12:28, 12:18].all()  # never seen empty: a guess, not the person
+    assert np.median(np.abs(background[12:28, 12:18].astype(int) - bg[12:28, 12:18])) < 10
+
+
 def test_the_background_behind_a_person_who_never_moves_is_known_to_be_a_guess():
     from stature.motion import background_and_unseen
 

@@ -427,6 +427,11 @@ def _boxes_of(candidates) -> np.ndarray:
 
 
 STILL_PASSERS = 0.2  # the share of the background's samples in which someone may pass in front of a still person
+# a sample before the first or after the last that show a still person sees their place empty
+# where it changed this many times ``max_change`` (CCTV stand-in, seed 2 square: a still woman in
+# view from frame 0, boxed in 9 of 15 samples, changed by 6.2 in the last one; that sample, given
+# no box, put her in the background, she was never measured nor tracked until she walked)
+EMPTY_CHANGE = 2.0
 
 
 def still_boxes_everywhere(frames, boxes, max_change: float = 6.0, passers: float = STILL_PASSERS) -> list[np.ndarray]:
@@ -438,8 +443,10 @@ def still_boxes_everywhere(frames, boxes, max_change: float = 6.0, passers: floa
     box shows them only there): someone passing in front (the CCTV stand-in's still man, boxed in
     8 of 15 samples and passed in one, stayed in the background and was never measured), or the
     place empty before the person came or after they left: the samples before the first and after
-    the last that show them get no box (they see the place empty). A sample's box on a still
-    person that stops short of their still box is grown to it (:func:`_reach_still`)."""
+    the last that show them get no box (they see the place empty: changed over EMPTY_CHANGE times
+    ``max_change``; a still person's sway may change their box a little over ``max_change``, and
+    the one sample that would be left to see the place puts them in the background). A sample's
+    box on a still person that stops short of their still box is grown to it (:func:`_reach_still`)."""
     boxes = [np.asarray(b, float).reshape(-1, 4) for b in boxes]
     if len(frames) < 2 or not any(len(b) for b in boxes):
         return boxes
@@ -450,9 +457,10 @@ def still_boxes_everywhere(frames, boxes, max_change: float = 6.0, passers: floa
         if x1 - x0 < 2 or y1 - y0 < 2 or (still and box_iou(b[None], np.array(still))[0].max() > 0.5):
             continue
         crops = np.stack([f[y0:y1:2, x0:x1:2] for f in frames]).astype(np.float32)
-        changed = np.abs(crops - np.median(crops, axis=0)).mean(axis=(1, 2, 3)) > max_change
+        change = np.abs(crops - np.median(crops, axis=0)).mean(axis=(1, 2, 3))
+        changed = change > max_change
         if not changed[k] and changed.sum() <= int(passers * len(frames)):
-            there = np.flatnonzero(~changed)
+            there = np.flatnonzero(change <= EMPTY_CHANGE * max_change)  # (the place empty: much changed)
             still.append(b)
             shown.append((np.arange(len(frames)) >= there[0]) & (np.arange(len(frames)) <= there[-1]))
     if not still:
