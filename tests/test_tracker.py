@@ -128,6 +128,21 @@ def test_a_fragment_picked_up_a_few_metres_off_is_joined_within_the_join_gate():
         assert t.fragments(max_gap=15) == joined
 
 
+def test_a_later_track_further_off_than_a_walker_gets_in_the_gap_is_someone_else():
+    """With ``max_step`` (what a walker covers a frame) a start may lie the join gate plus that
+    far per frame of the gap from where the track ended. A track standing still, lost for 50
+    frames: picked up 4 m away (within 3 m + 50 x 0.04) it continues; 7 m away it is someone else,
+    however alike (the gate widened by 4 % a frame reached 9 m after 50 frames: on the CCTV
+    stand-in such joins gave a walker's id to a pair 6-10 m away, 2-3 s later)."""
+    for off, joined in ((4.0, {2: 1}), (7.0, {})):
+        t = Tracker(min_hits=2, max_gap=3)
+        frames = [[_person(0.0, 9)] for _ in range(20)] + [[] for _ in range(50)] + \
+                 [[_person(off, 9)] for _ in range(20)]
+        _run(t, frames)
+        assert [tr.id for tr in t.finish()] == [1, 2]
+        assert t.fragments(max_gap=100, max_step=0.04) == joined
+
+
 def test_someone_who_walked_out_of_view_and_back_is_a_new_person():
     """Out at the image's right side and in again there 10 frames later: two people (ground truths
     count them so, and a look-alike could be anyone); the same gap inside the view is joined."""

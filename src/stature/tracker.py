@@ -265,9 +265,11 @@ class Tracker:
         group, or picked up afresh while their old track still coasted: up to MAX_JOIN_OVERLAP
         frames of overlap), at most ``max_gap`` frames later. A continuation
 
-        - starts within reach of where the earlier one was (or was heading): the earlier track's
-          gate, widened per frame of the gap, or, with ``max_step`` (position units a person covers
-          per frame at most), what a walker covers in the gap;
+        - starts within reach of where the earlier one was (or was heading): with ``max_step``
+          (position units a person covers per frame at most), the larger gate (JOIN_GATE at
+          least: where the ends' positions may err) plus what a walker covers in the gap; without
+          it, that gate widened per frame of the gap (the tracker's ``gate_growth``: 4 % a frame,
+          3 m grew to 9 m over 2 s, which let the CCTV stand-in's walkers' ids go to others 6-10 m away);
         - looks alike: the colour histograms of the earlier one's last usable frames and the later
           one's first (appearance.py) are less than ``max_look_distance`` apart; where both wear
           dark or grey tops (histograms tell those apart poorly) the gap must be at most
@@ -319,9 +321,10 @@ class Tracker:
                     continue  # someone of another height
                 # from where it was heading, or from where it was (a velocity spoilt by an occlusion)
                 miss = min(np.linalg.norm(a.pos + a.vel * gap - b.start_pos), np.linalg.norm(a.pos - b.start_pos))
-                reach = max(a.gate, b.gate, JOIN_GATE) * (1 + self.gate_growth * abs(gap))
-                if max_step is not None:
-                    reach = max(reach, JOIN_GATE + max_step * max(gap, 0))
+                if max_step is not None:  # as far as a walker gets in the gap, past where the ends' positions may err
+                    reach = max(a.gate, b.gate, JOIN_GATE) + max_step * max(gap, 0)
+                else:
+                    reach = max(a.gate, b.gate, JOIN_GATE) * (1 + self.gate_growth * abs(gap))
                 d = float(miss) / reach
                 if abs(gap) <= BOX_JOIN_GAP and b.start_box is not None:
                     # or picked up where its box was: a sole's jump far away is metres of ground
