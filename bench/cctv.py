@@ -12,6 +12,7 @@ difference <= 7 cm, mean offset <= 5 cm, Spearman rank agreement >= 0.75.
     python bench/cctv.py --seed 2        # same layout, other heights, outfits and textures
     python bench/cctv.py --only cctv-steep --json /tmp/cctv.json
     python bench/cctv.py --reuse --segments  # the last RESULTs again, with who was matched when
+    python bench/cctv.py --tracks            # also where identity is lost: tracks, joins, perfect joins
 
 Measured like bench/vtest.py: Calibration(size, camera=the scene's camera as its JSON),
 MeasureOptions(method="metric"), no marker. Matching: in each frame a true person's visible box
@@ -20,6 +21,10 @@ each reported id is given to one true person at most (largest frame counts first
 is matched when their id covers more than half of the frames they are visible in ("share"; the
 "brid" column also counts the frames inside gaps of <= 0.5 s between the id's frames, where the
 pipeline had the person but reported no box). ``--segments`` shows who had which id when.
+``--tracks`` scores the tracks before their fragments are joined (:func:`tracks_report`): whose
+each one is, the links the joins made between two people, and how many would be matched were
+every track joined to its person's (a ceiling for the joins: what is lost beyond it, the tracks
+themselves lose).
 """
 
 from __future__ import annotations
@@ -41,7 +46,8 @@ from stature.calibration import Calibration  # noqa: E402
 from stature.camera import Camera, camera_from_dict  # noqa: E402
 from stature.evaluation import box_iou, score_result  # noqa: E402
 from stature.files import write_json_atomic  # noqa: E402
-from stature.pipeline import MeasureOptions, measure_video  # noqa: E402
+from stature.pipeline import HeightMeasurer, MeasureOptions, bootstrap_samples, measure_video  # noqa: E402
+from stature.video import VideoSource  # noqa: E402
 
 BRIDGE_S = 0.5  # the "bridged" share also counts frames inside gaps this short between an id's frames
 CRITERIA = "matched >= 17/19, reported <= 28, heights in 1.5-2.0 m, MAE <= 7 cm, |offset| <= 5 cm, Spearman >= 0.75"
@@ -269,6 +275,53 @@ def segments(result: dict, truth: dict) -> str:
     return "\n".join(lines)
 
 
+def measure_keeping_tracks(video: str, calibration: Calibration, options: MeasureOptions) -> tuple[dict, dict]:
+    """RESULT.json's content as ``measure_video`` gives it (a rendered video's rate is right), and
+    each track's rows before the fragments are joined: ``{track id: [(frame, box), ...]}``."""
+    source = VideoSource(video)
+    measurer = HeightMeasurer(calibration, source.info.size, source.info.fps, options)
+    try:
+        measurer.start(bootstrap_samples(source, options))
+        for _ in measurer.push_all(source.frames(quiet=True, threaded=True)):
+            pass
+    finally:
+        measurer.close(True)
+    tracks = {pid: [(f, box) for f, box, *_ in rec.rows] for pid, rec in measurer.recorder.people.items()}
+    return measurer.result(video), tracks
+
+
+def tracks_report(result: dict, tracks: dict, truth: dict) -> str:
+    """Where identity is lost: each track's person (the one most of its boxes hold, IoU >= 0.3),
+    the tracks holding a second person in over a fifth of their boxes, the links the joins made
+    (consecutive tracks of a reported person) within one person and between two, and the true
+    people matched were every track joined to its person's (perfect joins) or held by any track
+    over half their time."""
+    per_track = {"per_frame": [{"frame": f, "id": tid, "box": box} for tid, rows in tracks.items() for f, box in rows],
+                 "people": []}
+    frames = frame_matches(per_track, truth)
+    holds: dict[int, Counter] = defaultdict(Counter)
+    for tid, v in frames.items():
+        for _, rid, _ in v:
+            if rid is not None:
+                holds[rid][tid] += 1
+    owner = {rid: c.most_common(1)[0][0] for rid, c in holds.items()}
+    mixed = sorted(rid for rid, c in holds.items() if len(c) > 1 and c.most_common(2)[1][1] > 0.2 * sum(c.values()))
+    first = {tid: min(f for f, _ in rows) for tid, rows in tracks.items() if rows}
+    right = wrong = 0
+    for p in result["people"] + result.get("unmeasured", []):
+        chain = sorted((t for t in p.get("track_ids", [p["id"]]) if t in first), key=first.get)
+        for a, b in zip(chain, chain[1:]):
+            if a in owner and owner.get(a) == owner.get(b):
+                right += 1
+            else:
+                wrong += 1
+    perfect = sum(sum(rid is not None and owner[rid] == tid for _, rid, _ in v) > 0.5 * len(v) for tid, v in frames.items())
+    held = sum(sum(rid is not None for _, rid, _ in v) > 0.5 * len(v) for tid, v in frames.items())
+    return (f"  tracks: {len(tracks)}, {len(mixed)} holding a second person in over a fifth of their boxes "
+            f"({' '.join(map(str, mixed))}); joins: {right} links within one person, {wrong} between two; "
+            f"perfect joins would match {perfect} of {len(frames)}; a track holds {held} of them over half their time")
+
+
 def _f(x, fmt, scale=1):
     return "-" if x is None else format(scale * x, fmt)
 
@@ -301,6 +354,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="also write the scores (per-person rows) here")
     ap.add_argument("--segments", action="store_true", help="per true person, the frame runs by reported id")
     ap.add_argument("--reuse", action="store_true", help="score the RESULT kept by the last run (no measuring)")
+    ap.add_argument("--tracks", action="store_true", help="also score the tracks before joining (measures anew)")
     args = ap.parse_args(argv)
     scenes = cctv_scenes(args.seed)
     if args.only:
@@ -314,14 +368,18 @@ def main(argv=None) -> int:
             n = truth["n_frames"]
             print(f"{name}: rendered {n} frames in {took:.0f} s ({took / n:.2f} s/frame)")
         kept = os.path.join(os.path.dirname(video), "result.json")
-        if args.reuse and os.path.exists(kept):
+        tracks = None
+        if args.reuse and not args.tracks and os.path.exists(kept):
             with open(kept) as f:
                 result, note = json.load(f), "the last run's RESULT, not measured again"
         else:
             camera = camera_from_dict(truth["camera"], expect_size=tuple(truth["image_size"]))  # as CAMERA.json
             t0 = time.perf_counter()
-            result = measure_video(video, Calibration(tuple(truth["image_size"]), camera=camera),
-                                   MeasureOptions(method="metric"))
+            calibration, options = Calibration(tuple(truth["image_size"]), camera=camera), MeasureOptions(method="metric")
+            if args.tracks:
+                result, tracks = measure_keeping_tracks(video, calibration, options)
+            else:
+                result = measure_video(video, calibration, options)
             note = f"measured at {result['frames'] / (time.perf_counter() - t0):.1f} fps"
             if result.get("fps_source") == "walkers":
                 note += f"; measured again at the walkers' {result['fps']:g} fps (rendered at {result['fps_read']:g})"
@@ -330,6 +388,8 @@ def main(argv=None) -> int:
         print(report(name, s) + f"\n  ({note})")
         if args.segments:
             print(segments(result, truth))
+        if tracks is not None:
+            print(tracks_report(result, tracks, truth))
         print()
         out[name] = s
     if args.json:
