@@ -46,7 +46,7 @@ from stature.calibration import Calibration  # noqa: E402
 from stature.camera import Camera, camera_from_dict  # noqa: E402
 from stature.evaluation import box_iou, score_result  # noqa: E402
 from stature.files import write_json_atomic  # noqa: E402
-from stature.pipeline import HeightMeasurer, MeasureOptions, bootstrap_samples, measure_video  # noqa: E402
+from stature.pipeline import MeasureOptions, _measure_source, measure_video  # noqa: E402
 from stature.video import VideoSource  # noqa: E402
 
 BRIDGE_S = 0.5  # the "bridged" share also counts frames inside gaps this short between an id's frames
@@ -278,14 +278,7 @@ def segments(result: dict, truth: dict) -> str:
 def measure_keeping_tracks(video: str, calibration: Calibration, options: MeasureOptions) -> tuple[dict, dict]:
     """RESULT.json's content as ``measure_video`` gives it (a rendered video's rate is right), and
     each track's rows before the fragments are joined: ``{track id: [(frame, box), ...]}``."""
-    source = VideoSource(video)
-    measurer = HeightMeasurer(calibration, source.info.size, source.info.fps, options)
-    try:
-        measurer.start(bootstrap_samples(source, options))
-        for _ in measurer.push_all(source.frames(quiet=True, threaded=True)):
-            pass
-    finally:
-        measurer.close(True)
+    measurer = _measure_source(VideoSource(video), calibration, options, None, None, True, None)
     tracks = {pid: [(f, box) for f, box, *_ in rec.rows] for pid, rec in measurer.recorder.people.items()}
     return measurer.result(video), tracks
 
