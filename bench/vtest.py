@@ -53,7 +53,8 @@ os.environ.setdefault("STATURE_CACHE", "/tmp/stc")
 from stature import frame_rate  # noqa: E402
 from stature.calibration import Calibration  # noqa: E402
 from stature.camera import camera_from_dict  # noqa: E402
-from stature.pipeline import HeightMeasurer, MeasureOptions, bootstrap_samples, rate_source  # noqa: E402
+from stature.bootstrap import bootstrap_samples  # noqa: E402
+from stature.pipeline import HeightMeasurer, MeasureOptions, rate_source  # noqa: E402
 from stature.result import RowLog  # noqa: E402
 from stature.video import VideoSource  # noqa: E402
 

@@ -597,7 +597,8 @@ def test_the_tracker_coasts_over_ten_frames_at_least_whatever_the_frame_rate():
 def test_below_ten_fps_spans_of_time_count_as_many_frames_as_at_ten():
     """A sequence at 7 fps (PETS 2009's rate) is judged in frames as at 10 fps: the background's
     bootstrap, who is a person (min_seen_s), what is a fragment; 25 fps counts seconds."""
-    from stature.pipeline import HeightMeasurer, MeasureOptions, bootstrap_plan
+    from stature.bootstrap import bootstrap_plan
+    from stature.pipeline import HeightMeasurer, MeasureOptions
 
     cal = Calibration((640, 480), camera=Camera.from_pose((640, 480), 600, 2.0, 10.0))
     measurers = {fps: HeightMeasurer(cal, (640, 480), fps, detector=lambda frame: None) for fps in (5.0, 7.0, 10.0, 25.0)}
@@ -760,7 +761,7 @@ def test_a_head_painted_in_far_above_the_detectors_box_is_not_used():
     head top more than a tenth of the box's height above the detector's box is not believed; on
     background seen empty, or within the detector's own spread of box tops, it is."""
     from stature.candidates import Candidate
-    from stature.pipeline import _head_far_above_box
+    from stature.frame_stages import _head_far_above_box
     from stature.silhouette import Silhouette
 
     unseen = np.zeros((400, 300), bool)

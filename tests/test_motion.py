@@ -188,7 +188,7 @@ def test_a_still_person_missed_in_some_samples_is_left_out_of_all():
     """The detector finds a person who never moves in only some of the background's samples:
     their box is left out of every sample (else the median keeps them); a walker's boxes stay
     where they were found."""
-    from stature.pipeline import still_boxes_everywhere
+    from stature.bootstrap import still_boxes_everywhere
 
     bg, frame = _scene(6, noise=1.0)
     frames, boxes = [], []
@@ -210,7 +210,7 @@ def test_a_still_person_passed_in_front_of_in_one_sample_is_still_left_out_of_al
     """Someone passing in front of a still person in one sample (here one the detector missed them
     in) changes their box's pixels there: they are still a person who never moves, left out of
     every sample. The passer-by's own box, whose pixels are theirs only in that sample, is not."""
-    from stature.pipeline import still_boxes_everywhere
+    from stature.bootstrap import still_boxes_everywhere
 
     bg, frame = _scene(6, noise=1.0)
     frames, boxes = [], []
@@ -238,7 +238,7 @@ def test_a_still_persons_box_cut_short_by_a_passer_by_does_not_let_them_into_the
     colour (fresh seed 79-2: +10.3 cm). The box is grown to the still person's: that ground is a
     guess from all the samples, which mostly show it empty."""
     from stature.motion import background_and_unseen
-    from stature.pipeline import still_boxes_everywhere
+    from stature.bootstrap import still_boxes_everywhere
 
     bg, frame = _scene(9, noise=1.0)
     frames, boxes = [], []
@@ -264,7 +264,7 @@ def test_a_person_who_stood_and_left_during_the_samples_leaves_the_place_seen_em
     """A person standing in 7 of 8 samples (found in three) and gone in the last: their box goes to
     the samples that show them, not to the one that shows the place empty, which is then seen."""
     from stature.motion import background_and_unseen
-    from stature.pipeline import still_boxes_everywhere
+    from stature.bootstrap import still_boxes_everywhere
 
     bg, frame = _scene(8, noise=1.0)
     frames = [frame(person_at=(10, 10) if i < 7 else None) for i in range(8)]
@@ -283,7 +283,7 @@ def test_a_still_person_who_sways_in_the_last_sample_is_not_taken_for_the_place_
     that sees their place, and the median would keep them in the background (the CCTV stand-in's
     still woman in view from frame 0: never measured nor tracked until she walked)."""
     from stature.motion import background_and_unseen
-    from stature.pipeline import EMPTY_CHANGE, still_boxes_everywhere
+    from stature.bootstrap import EMPTY_CHANGE, still_boxes_everywhere
 
     bg, frame = _scene(8, noise=1.0)
     frames = [frame(person_at=(10, 10)) for _ in range(8)]

@@ -13,7 +13,8 @@ import pytest
 from _real_media import vtest_path
 from stature.calibration import Calibration
 from stature.camera import camera_from_dict
-from stature.pipeline import HeightMeasurer, MeasureOptions, bootstrap_samples
+from stature.bootstrap import bootstrap_samples
+from stature.pipeline import HeightMeasurer, MeasureOptions
 from stature.video import VideoSource
 
 os.environ.setdefault("STATURE_CACHE", "/tmp/stc")

@@ -341,7 +341,8 @@ def test_people_side_by_side_with_daylight_between_them_are_seen_apart():
     occluded."""
     from stature.candidates import Candidate
     from stature.motion import enlarge_boxes
-    from stature.pipeline import MeasureOptions, _measure_silhouettes
+    from stature.frame_stages import measure_silhouettes
+    from stature.pipeline import MeasureOptions
     from stature.silhouette import seen_apart
 
     class Upright:
@@ -351,7 +352,7 @@ def test_people_side_by_side_with_daylight_between_them_are_seen_apart():
     def candidates(gap_h):
         first, second, mask, bg = _pair(np.random.default_rng(5), gap_h=gap_h)
         cands = [Candidate(enlarge_boxes(fig.box, 0.08)[0], 0.9, "detector") for fig in (first, second)]
-        return first, second, _measure_silhouettes(second.image, mask, bg, cands, Upright(), MeasureOptions())
+        return first, second, measure_silhouettes(second.image, mask, bg, cands, Upright(), MeasureOptions())
 
     first, second, kept = candidates(0.28)
     a, b = kept
@@ -442,7 +443,8 @@ def test_a_detectors_box_that_runs_on_to_the_frames_bottom_just_under_the_shoes_
     when no other box is near it, cut when one is (a pair's merged legs may reach down there); shoes
     15 px above the bottom (10 % of the height) under a box to the last row: cut, alone too."""
     from stature.candidates import Candidate
-    from stature.pipeline import MeasureOptions, _measure_silhouettes
+    from stature.frame_stages import measure_silhouettes
+    from stature.pipeline import MeasureOptions
 
     class Upright:
         def up(self, point):
@@ -455,7 +457,7 @@ def test_a_detectors_box_that_runs_on_to_the_frames_bottom_just_under_the_shoes_
         box = np.r_[fig.box[0] - 4, fig.box[1] - 3, fig.box[2] + 4, 240.0]
         s = locate_person(fig.image, mask, bg, box, fig.up)
         assert s.touches_edge and s.box_cut_only == whole
-        alone = _measure_silhouettes(fig.image, mask, bg, [Candidate(box, 0.9, "detector")], Upright(),
+        alone = measure_silhouettes(fig.image, mask, bg, [Candidate(box, 0.9, "detector")], Upright(),
                                      MeasureOptions())
         assert [c.reason for c in alone] == ["" if whole else "cut by edge"]
         if whole:
@@ -463,7 +465,7 @@ def test_a_detectors_box_that_runs_on_to_the_frames_bottom_just_under_the_shoes_
             other = render_figure(top=(112.3, 40.0), height=150, size=(320, 240), background=fig.image, rng=rng)
             mask, bg = _mask(Figure(other.image, fig.background, other.head, other.sole, other.up, other.box), rng)
             near = np.r_[other.box[:2] - [4, 3], other.box[2:] + [4, 3]]  # 2 px of ground between the boxes
-            both = _measure_silhouettes(other.image, mask, bg, [Candidate(box, 0.9, "detector"),
+            both = measure_silhouettes(other.image, mask, bg, [Candidate(box, 0.9, "detector"),
                                                                 Candidate(near, 0.9, "detector")], Upright(),
                                         MeasureOptions())
             assert both[0].reason == "cut by edge"

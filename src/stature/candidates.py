@@ -32,7 +32,7 @@ class Candidate:
     silhouette: object | None = None  # silhouette.Silhouette, once located
     reason: str = ""  # why this frame of the person cannot be used ("" = usable)
     beside: int = 0  # people side by side whose pixels merged, located alone: their group (crowding.split_pairs)
-    # the boxes (M, 4) of people near it whose pixels are apart from its (pipeline._measure_silhouettes)
+    # the boxes (M, 4) of people near it whose pixels are apart from its (frame_stages.measure_silhouettes)
     apart: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
 
 

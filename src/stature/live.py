@@ -29,7 +29,8 @@ import numpy as np
 
 from .calibration import load_calibration
 from .errors import UserError
-from .pipeline import HeightMeasurer, MeasureOptions, bootstrap_plan, bootstrap_samples
+from .bootstrap import bootstrap_plan, bootstrap_samples
+from .pipeline import HeightMeasurer, MeasureOptions
 from .video import StreamSource, VideoSource
 
 UPDATE_S = 1.0
