@@ -300,7 +300,7 @@ def test_a_person_who_stood_against_a_guess_and_then_walked_is_measured_as_they_
     """A person still from the first frame is located against a painted-in guess (their legs left
     in it: 1.40 m); when they set off, against background seen empty (1.80 m). Where there are
     enough frames of the latter, only those are used; a person who never moves keeps theirs."""
-    from stature.result import summarise_people
+    from stature.people import summarise_people
 
     def record(n_guessed, n_seen):
         rec = PersonRecord()
@@ -316,7 +316,7 @@ def test_a_person_who_stood_against_a_guess_and_then_walked_is_measured_as_they_
     assert abs(out[2]["height_m"] - 1.40) < 0.005  # never seen against the empty scene: as measured
     assert abs(out[3]["height_m"] - 1.40) < 0.05 and out[3]["frames"] == 64  # too few seen-empty frames to go by
     assert len(people[1].frames) == 90  # the record itself is left as it was
-    from stature.result import measured_against_a_guess
+    from stature.people import measured_against_a_guess
 
     assert measured_against_a_guess(people) == {2}  # every height a guess: keeps no one off who sets off
 
@@ -328,7 +328,7 @@ def test_frames_against_a_guess_without_a_detector_box_that_disagree_with_the_bo
     frames do not count; too few others, no height. Such frames that agree with the boxed ones
     count (a still man at the frame's edge, boxed in 3 of 63 frames), and so do frames without a
     detector box against background seen empty (a walker the detector missed)."""
-    from stature.result import summarise_people
+    from stature.people import summarise_people
 
     def record(n_unboxed, n_boxed, guessed=True, h_unboxed=1.29):
         rec = PersonRecord()
@@ -354,7 +354,7 @@ def test_frames_of_two_people_entering_merged_are_dropped_not_a_persons_right_mi
     and his soles, 1.98-2.17 m for 1.661 m (fresh rendered seed 43), for his first used frames; the
     rest read 1.62-1.68 m. Those first frames are dropped, and their rows marked. A man read 1.52 m
     in most frames (head lost to the background) and right in a few (1.72-1.80 m) keeps them."""
-    from stature.result import summarise_people, without_merged_frames
+    from stature.people import summarise_people, without_merged_frames
 
     def record(heights):
         rec = PersonRecord()
@@ -383,7 +383,7 @@ def test_frames_in_which_someone_in_front_joined_a_walkers_pixels_are_dropped():
     of her cut by the frame's bottom in 6 of her 43 used frames: 1.79-1.85 m there, where her pixels
     span 1.27-1.37 times the detector's box on her (0.95-1.05 elsewhere). No frame reads taller
     than people are, but those frames go. The same tall frames spanning the box are kept."""
-    from stature.result import summarise_people, without_merged_frames
+    from stature.people import summarise_people, without_merged_frames
 
     def record(heights, ratios):
         rec = PersonRecord()
@@ -490,7 +490,7 @@ def test_a_short_track_inside_the_view_is_a_fragment_not_a_person():
     """Seen for less than the fragment time and appearing or vanishing mid-view: a piece of someone
     tracked under another id. The same at the image's side, from the first frame or to the last,
     or seen for longer, is a person."""
-    from stature.result import is_fragment
+    from stature.people import is_fragment
 
     def record(frames, first_box, last_box):
         rec = PersonRecord(seen=len(frames), first_frame=frames[0], last_frame=frames[-1])
@@ -529,7 +529,7 @@ def test_someone_who_comes_out_from_behind_a_walker_is_a_person_not_a_fragment()
     was, near where someone was lost shortly before (their continuation, as after a crossing whose
     fragments were not joined), or with too few usable frames for someone who was hidden, is
     still a fragment."""
-    from stature.result import came_out_from_behind, is_fragment
+    from stature.people import came_out_from_behind, is_fragment
 
     size = (640, 480)
     front = _walker_record(list(range(0, 200)), [[400 - 2 * f, 200, 460 - 2 * f, 400] for f in range(200)])
@@ -567,7 +567,7 @@ def test_someone_who_comes_out_from_behind_a_walker_is_a_person_not_a_fragment()
 def test_the_frames_in_which_someone_hid_behind_a_walker_are_not_their_height():
     """Before someone came out from behind them, a walker's frames read 12 cm tall (the one behind's
     head above theirs); from then on, right: those frames are not used, the rest are kept."""
-    from stature.result import without_the_one_behind
+    from stature.people import without_the_one_behind
 
     rng = np.random.default_rng(2)
     frames = list(range(100))
@@ -612,7 +612,7 @@ def test_below_ten_fps_spans_of_time_count_as_many_frames_as_at_ten():
 def test_frames_that_disagree_by_decimetres_give_no_height():
     """Someone measured 1.70 m in some frames and 2.2-2.6 m in others (two people merged): no
     height, listed with how inconsistent; the same person measured consistently has one."""
-    from stature.result import MAX_SIGMA_M, summarise_people
+    from stature.people import MAX_SIGMA_M, summarise_people
 
     def record(heights):
         rec = PersonRecord(seen=len(heights), max_score=0.9, first_frame=0, last_frame=len(heights) - 1)
@@ -635,7 +635,7 @@ def test_a_height_taller_than_people_are_gives_none():
     """Two people one behind the other, merged into one tall silhouette in every frame, read 2.56 m
     consistently (CCTV stand-in, seed 2), and a pair one step apart 2.12 m (fresh rendered seed 61):
     no height, the reading kept; a tall man of 2.05 m is measured."""
-    from stature.result import MAX_STANDING_M, summarise_people
+    from stature.people import MAX_STANDING_M, summarise_people
 
     rng = np.random.default_rng(5)
     records = {}
@@ -657,7 +657,7 @@ def test_someone_mostly_hidden_who_reads_over_two_metres_gives_none():
     """A 1.617 m walker among others, usable in 18 of 90 frames (57 occluded), read 2.078 m (CCTV
     stand-in, seed 3): mostly hidden and that tall is merged people. The same reading from someone
     seen clear in most frames, or 1.95 m from someone mostly hidden, is a height."""
-    from stature.result import summarise_people
+    from stature.people import summarise_people
 
     rng = np.random.default_rng(7)
     records = {}
@@ -679,7 +679,7 @@ def test_pixels_far_shorter_or_taller_than_the_detectors_boxes_give_no_height():
     trousers matched the background: a shirt measured 1.05 m) or 1.35 of it (merged with people
     passing) gets no height, listed with the ratio; 0.85-1.2 (loose or tight boxes) is fine, and so
     is a person whose frames had no detector box (found by motion only)."""
-    from stature.result import BOX_RATIO_RANGE, summarise_people
+    from stature.people import BOX_RATIO_RANGE, summarise_people
 
     def record(ratio, n=20):
         rec = PersonRecord(seen=n, max_score=0.9, first_frame=0, last_frame=n - 1)
@@ -703,7 +703,7 @@ def test_two_walking_side_by_side_keep_their_sides():
     box in some unused frames (the tracks traded the detector's boxes): those boxes go back. A used
     row keeps its box (its height is that person's); two people crossing (each on either side half
     the time) are left alone."""
-    from stature.result import untangle_pairs
+    from stature.people import untangle_pairs
 
     def walk(xs, used=()):
         rec = PersonRecord(seen=len(xs), first_frame=0, last_frame=len(xs) - 1)
@@ -746,7 +746,7 @@ def test_two_detector_boxes_on_one_person_are_one_candidate():
 
 
 def test_mostly_hidden_person_needs_more_usable_frames():
-    from stature.result import measurable
+    from stature.people import measurable
 
     assert measurable(8, 30, min_used=6)  # seen 30 frames, 8 clean: a person
     assert not measurable(8, 149, min_used=6)  # 8 clean of 149: as likely two people merged

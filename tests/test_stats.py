@@ -150,7 +150,7 @@ def test_a_walker_whose_head_leaves_the_top_at_mid_stance_is_measured_from_the_d
     1.732, interval missed). Frames cut by the top among the used ones: the height is taken half
     the gait dip up, with half the dip in its 1-sigma. Walkers cut otherwise, or people standing,
     are left as they are."""
-    from stature.result import peaks_cut_by_top, summarise_people
+    from stature.people import peaks_cut_by_top, summarise_people
 
     for cut in (0.02, 0.035):  # the step peaks fitted to the lower phase; too few frames for steps
         censored = _walker_record(1.2, cut_top_above=cut)

@@ -334,7 +334,8 @@ def test_a_sole_that_jumps_inside_an_unmoved_box_keeps_the_track():
 
 def test_joining_fragments_leaves_the_records_as_they_were():
     """The result can be asked for twice (live summaries): joining copies the first record."""
-    from stature.result import FrameRow, PersonRecord, join_fragments
+    from stature.result import FrameRow, PersonRecord
+    from stature.people import join_fragments
 
     def record(first, n, height):
         rec = PersonRecord()

@@ -161,7 +161,7 @@ def track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Trac
         if not c.reason and _head_far_above_box(unseen, c):
             c.reason = "implausible"  # a painted-in guess that differs from the scene passed as the head
     cal_sigma = np.hypot(cal_sigma, np.where(guessed, UNSEEN_SIGMA_FRAC * np.nan_to_num(heights), 0.0))
-    # the person's pixels' head-to-sole length over the detector's box height (result.BOX_RATIO_RANGE)
+    # the person's pixels' head-to-sole length over the detector's box height (people.BOX_RATIO_RANGE)
     box_ratio = [c.silhouette.height_px / max(c.box[3] - c.box[1], 1.0) if c.source == "detector" else float("nan")
                  for c in candidates]
     rows = []

@@ -10,7 +10,8 @@
    (``crowding``);
 4. identities (``tracker``), rows to the CSV and memory (``result.Recorder``), protected learning
    of the background;
-5. at the end: one standing height and 95 % interval per person (``stats``), RESULT.json.
+5. at the end: who is a person (phantoms, fragments, joins: ``people``), one standing height and
+   95 % interval per person (``stats``), RESULT.json (``result``).
 
 One pipeline for files and live sources: :class:`HeightMeasurer` (``measure_video`` and
 ``live`` both drive it). Speed without changing what is computed: frames are decoded on their own
@@ -39,9 +40,10 @@ from .errors import UserError
 from .frame_stages import frame_candidates, measure_silhouettes, track_and_record
 from .heights import WALKING_MPS, HeightMeter
 from .motion import background_and_unseen, enlarge_boxes, make_motion, noise_variance, same_light
-from .result import (Recorder, build_result, came_out_from_behind, fragment_heights, is_fragment,
-                     is_still_phantom, join_fragments, measured_against_a_guess, summarise_people, untangle_pairs,
-                     without_merged_frames, without_the_one_behind)
+from .people import (came_out_from_behind, fragment_heights, is_fragment, is_still_phantom, join_fragments,
+                     measured_against_a_guess, summarise_people, untangle_pairs, without_merged_frames,
+                     without_the_one_behind)
+from .result import Recorder, build_result
 from .tracker import Tracker
 from .video import VideoSource
 
@@ -306,7 +308,7 @@ class HeightMeasurer:
 
     def _without_those_behind(self, people: list[dict], records: dict, tracks: dict, window: int) -> list[dict]:
         """``people`` (summaries), each one whom someone came out from behind summarised again
-        without the frames before that which held the one behind (:func:`result.without_the_one_behind`;
+        without the frames before that which held the one behind (:func:`people.without_the_one_behind`;
         ``window``: frames in which a track begun may take up someone lost, the fragment time)."""
         kept = {p["id"]: records[p["id"]] for p in people}
         redo = {}
