@@ -463,3 +463,41 @@ def test_a_box_cut_short_by_someone_in_front_does_not_move_the_track():
         depth.append(t.tracks[0].pos[1])
     assert set(ids[2:]) == {1}
     assert max(abs(y - 7.0) for y in depth) < 0.1
+
+
+def test_a_track_whose_prediction_lags_its_person_catches_up():
+    """vtest.avi's bald man turning back past a couple (focal-1196 camera): his track went on
+    with someone beside him for a few frames, so when his own box came back it lay a jump (over
+    half a gate) behind the track's prediction. The track was matched to his boxes but not moved,
+    fell further behind each frame and lost him to a new id. Lone detections a jump away
+    JUMP_FRAMES frames in a row, each a plausible step from the last, move it back onto him: one
+    id throughout."""
+    t = Tracker(min_hits=3, max_gap=20)
+    ids = []
+    for f in range(50):
+        x = -1.0 + 0.05 * min(f, 20) - 0.05 * max(0, f - 20)  # walks right, turns back at frame 20
+        box, pos = _person(x, 6.0)
+        if 20 <= f < 25:  # hidden; the box is someone beside him walking on ahead
+            box, pos = _person(x + 0.25 * (f - 19), 6.0)
+        keys = t.update(f, box[None], pos[None], 2.0)  # (far off: wide gates)
+        ids.append(t.public_id(keys[0]))
+    assert set(ids[2:]) == {1}
+    assert abs(t.tracks[0].pos[0] - x) < 0.1  # on him, not where it predicted
+
+
+
+def test_a_track_whose_box_was_bent_small_follows_its_person_again():
+    """The same man's track kept a box 57 px tall taken in the crowd while his own boxes were 80:
+    none was 'as tall' as it, so none moved it (matched, coasting, until he left its gate). Lone
+    boxes taller than the track's, as tall as each other, JUMP_FRAMES frames in a row, move it."""
+    t = Tracker(min_hits=3, max_gap=20)
+    ids = []
+    for f in range(60):
+        box, pos = _person(-1.0 + 0.05 * f, 6.0)
+        if 20 <= f < 24:  # in a crowd: boxes shrinking a little each frame (his head hidden)
+            box = box.copy()
+            box[1] = box[3] - (0.85 ** (f - 19)) * (box[3] - box[1])
+        keys = t.update(f, box[None], pos[None], 0.6)
+        ids.append(t.public_id(keys[0]))
+    assert set(ids[2:]) == {1}
+    assert abs(t.tracks[0].box[1] - box[1]) < 2.0  # its box is his again

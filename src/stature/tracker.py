@@ -10,10 +10,14 @@ tell two people apart where they cross). A detection is within reach inside its 
 BOX_MATCH_REACH gates off where its box overlaps the predicted one (far away a pixel of the foot
 row is a lot of ground). A crowded detection whose box ends well above the predicted bottom (the
 feet hidden behind someone) is matched but does not move its track. A detection without a
-position (NaN) is matched by box overlap alone. A track whose detections stop looking like it
-(SPLIT_STRIKES usable frames in a row) went on with someone else after a crowd: it is split back
-to the first of those frames that looks like the one it went on with, and the rest is a new
-person (``Tracker.splits`` says so, for the frames already recorded). A track that has stood in
+position (NaN) is matched by box overlap alone. A matched detection a jump from the prediction
+(over half a gate) or of another size does not move its track, unless lone detections so keep
+coming JUMP_FRAMES frames in a row, consistent with each other and not shorter than its box: then
+the track lags its person and follows them (:meth:`Tracker._jump_persists`). A track whose
+detections stop looking like it (SPLIT_STRIKES usable frames in a row) went on with someone
+else after a crowd: it is split back to the first of those frames that looks like the one it
+went on with, and the rest is a new person (``Tracker.splits`` says so, for the frames already
+recorded). A track that has stood in
 one place is held there while its detection is crowded (someone walking past in front or behind:
 the box and the sole are theirs), so it does not go off with the passer-by.
 
@@ -61,6 +65,8 @@ STILL_FRAMES = 25  # a track whose last so many positions ...
 STILL_SPREAD = 0.25  # ... lie within this share of its gate of their mean stands still: a crowded
 # detection (someone passing in front or behind) does not move it (it would follow the passer-by)
 FEET_HIDDEN_SHARE = 0.2  # a crowded box ending this share of its height above the predicted bottom: feet hidden
+JUMP_FRAMES = 3  # lone detections a jump from the prediction in so many frames in a row move the track ...
+JUMP_MIN_HEIGHT = 0.95  # ... unless their boxes are shorter than its last one by more than this share (cut by something in front)
 COLOURED_TOP = 0.25  # fragments: a torso with this share of coloured pixels is told apart by its histogram
 _INFEASIBLE = 1e6
 
@@ -89,6 +95,7 @@ class Track:
     strikes: list = field(default_factory=list)
     recent: deque = field(default_factory=lambda: deque(maxlen=STILL_FRAMES))  # its last filtered positions
     side: tuple | None = None  # (frame, image x) where it was last one of people side by side
+    jumps: list = field(default_factory=list)  # (frame, position, box) of lone detections a jump away in a row
 
     @property
     def still(self) -> bool:
@@ -160,8 +167,10 @@ class Tracker:
                 continue
             if crowded[c] and t.still:
                 self._hold(t, frame)  # someone passing: the box and the sole may be theirs
-            elif reliable[c] and self._same_size(t, boxes[c]) and self._plausible_step(t, frame, positions[c], gates[c], boxes[c]) \
-                    and not (crowded[c] and self._feet_hidden(t, frame, boxes[c])):
+            elif reliable[c] and not (crowded[c] and self._feet_hidden(t, frame, boxes[c])) \
+                    and ((self._same_size(t, boxes[c]) and self._plausible_step(t, frame, positions[c], gates[c], boxes[c]))
+                         or self._jump_persists(t, frame, boxes[c], positions[c], gates[c], crowded[c])):
+                t.jumps = []
                 self._correct(t, frame, boxes[c], positions[c], gates[c])
                 if feats is not None and not crowded[c]:  # (a crowded box's colours are several people's)
                     t.feature = feats[c].copy() if t.feature is None else 0.9 * t.feature + 0.1 * feats[c]
@@ -461,6 +470,35 @@ class Tracker:
         if box is not None and box_iou(pred_box[None], box[None])[0, 0] >= BOX_MATCH_IOU:
             return True  # the box is where predicted: the position's jump is the sole's noise
         return float(np.linalg.norm(pos - pred)) <= 0.5 * max(gate, t.gate) or t.misses > 0
+
+    def _jump_persists(self, t: Track, frame: int, box, pos, gate: float, crowded: bool) -> bool:
+        """Has the track been matched to lone detections (not crowded) a jump from its prediction,
+        or taller than its last box, for JUMP_FRAMES frames in a row, each within a plausible step
+        of the one before and as tall? Then its person is there and the track lags: it coasted on
+        a velocity or kept a box that a crowd had bent, and a track matched but not moved never
+        catches up (vtest.avi's bald man turning back past the couple: his track 1.8 m behind him
+        and its box 57 px tall against his 80 for 7 frames, then a new id). The track is moved back
+        to the first of them and on from there (``t.jumps``). A box shorter than the track's (cut
+        by something in front) never moves it so: its bottom is not the person's."""
+        h_track, h_box = t.box[3] - t.box[1], box[3] - box[1]
+        if crowded or not np.all(np.isfinite(pos)) or h_box < JUMP_MIN_HEIGHT * h_track:
+            t.jumps = []
+            return False
+        if t.jumps:
+            f0, p0, b0 = t.jumps[-1]
+            step = float(np.linalg.norm(np.asarray(pos) - p0)) / max(1, frame - f0)
+            h_last = b0[3] - b0[1]
+            if frame - f0 > 2 or step > 0.5 * max(gate, t.gate) or abs(h_box - h_last) > 0.25 * max(h_last, 1e-6):
+                t.jumps = []
+        t.jumps.append((frame, np.array(pos, float), np.array(box, float)))
+        if len(t.jumps) < JUMP_FRAMES:
+            return False
+        (f0, p0, b0), (f1, p1, b1) = t.jumps[0], t.jumps[-2]
+        dt = max(1, f1 - f0)
+        t.pos, t.box, t.last_frame = p1.copy(), b1.copy(), f1
+        t.vel = (p1 - p0) / dt
+        t.box_vel = (b1 - b0) / dt
+        return True
 
     def _looks_changed(self, t: Track, descriptor: np.ndarray, frame: int = -1, box=None, pos=None) -> bool:
         """Does a detection matched to ``t`` look unlike the track's recent frames, for the
