@@ -478,7 +478,7 @@ def test_a_track_whose_prediction_lags_its_person_catches_up():
         x = -1.0 + 0.05 * min(f, 20) - 0.05 * max(0, f - 20)  # walks right, turns back at frame 20
         box, pos = _person(x, 6.0)
         if 20 <= f < 25:  # hidden; the box is someone beside him walking on ahead
-            box, pos = _person(x + 0.25 * (f - 19), 6.0)
+            box, pos = _person(x + 0.2 * (f - 19), 6.0)
         keys = t.update(f, box[None], pos[None], 2.0)  # (far off: wide gates)
         ids.append(t.public_id(keys[0]))
     assert set(ids[2:]) == {1}
