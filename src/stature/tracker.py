@@ -17,9 +17,9 @@ the track lags its person and follows them (:meth:`Tracker._jump_persists`). A t
 detections stop looking like it (SPLIT_STRIKES usable frames in a row) went on with someone
 else after a crowd: it is split back to the first of those frames that looks like the one it
 went on with, and the rest is a new person (``Tracker.splits`` says so, for the frames already
-recorded). A track that has stood in
-one place is held there while its detection is crowded (someone walking past in front or behind:
-the box and the sole are theirs), so it does not go off with the passer-by.
+recorded). A track that has stood in one place is held there while its detection is crowded
+(someone walking past in front or behind: the box and the sole are theirs), so it does not go off
+with the passer-by.
 
 A new track is tentative until it has ``min_hits`` hits, and dies at its first miss while
 tentative (flicker never becomes a person). A confirmed track coasts on its prediction through
