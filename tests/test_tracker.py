@@ -118,8 +118,8 @@ def test_fragments_of_one_walker_are_joined():
 def test_a_fragment_picked_up_a_few_metres_off_is_joined_within_the_join_gate():
     """Far from the camera a few pixels of sole are metres of ground, and a camera we are given may
     be off in scale: a track picked up 2.5 m from where the lost one was heading, 2 frames later,
-    continues it (JOIN_GATE); 4.5 m off it is someone else."""
-    for off, joined in ((2.5, {2: 1}), (4.5, {})):
+    continues it (JOIN_GATE); 5.5 m off it is someone else."""
+    for off, joined in ((2.5, {2: 1}), (5.5, {})):
         t = Tracker(min_hits=2, max_gap=1)
         frames = [[_person(-1.0 + 0.05 * f, 9)] for f in range(20)] + [[], []] + \
                  [[_person(-1.0 + 0.05 * f + off, 9)] for f in range(22, 40)]
@@ -131,7 +131,7 @@ def test_a_fragment_picked_up_a_few_metres_off_is_joined_within_the_join_gate():
 def test_a_later_track_further_off_than_a_walker_gets_in_the_gap_is_someone_else():
     """With ``max_step`` (what a walker covers a frame) a start may lie the join gate plus that
     far per frame of the gap from where the track ended. A track standing still, lost for 50
-    frames: picked up 4 m away (within 3 m + 50 x 0.04) it continues; 7 m away it is someone else,
+    frames: picked up 4 m away (within 4 m + 50 x 0.04) it continues; 7 m away it is someone else,
     however alike (the gate widened by 4 % a frame reached 9 m after 50 frames: on the CCTV
     stand-in such joins gave a walker's id to a pair 6-10 m away, 2-3 s later)."""
     for off, joined in ((4.0, {2: 1}), (7.0, {})):
@@ -269,6 +269,24 @@ def test_fragments_of_other_heights_are_not_joined():
     assert t.fragments(max_gap=15, heights={1: 1.70, 2: 1.85}) == {}
 
 
+def test_fragments_are_compared_in_height_where_one_ends_and_the_other_starts():
+    """A camera that is off reads one person taller far away than near (vtest.avi with a camera
+    refitted at focal 760 px: a man read 1.69 m walking far, 1.57 m standing near): whole tracks'
+    medians 0.20 m apart, but 1.79 m where the first ended and 1.81 m where the second started:
+    one person. The other way round, medians alike but 0.20 m apart at the join: two people."""
+    frames = [[_person(-1.0 + 0.05 * f, 5)] for f in range(20)] + [[] for _ in range(10)] + \
+             [[_person(-1.0 + 0.05 * f, 5)] for f in range(30, 50)]
+    t = Tracker(min_hits=2, max_gap=3)
+    _run(t, frames)
+    t.finish()
+    medians = {1: 1.70, 2: 1.90}
+    assert t.fragments(max_gap=15, heights=medians) == {}
+    assert t.fragments(max_gap=15, heights=medians, end_heights={1: (1.61, 1.79), 2: (1.81, 1.99)}) == {2: 1}
+    alike = {1: 1.75, 2: 1.75}
+    assert t.fragments(max_gap=15, heights=alike) == {2: 1}
+    assert t.fragments(max_gap=15, heights=alike, end_heights={1: (1.65, 1.85), 2: (1.65, 1.85)}) == {}
+
+
 def test_a_still_person_measured_against_a_guess_is_joined_by_their_walk_from_where_they_stood():
     """A person standing still from the first frame is measured against the painted-in guess
     behind them (head and shoes left in it: short); when they set off, their walking track starts
@@ -283,7 +301,7 @@ def test_a_still_person_measured_against_a_guess_is_joined_by_their_walk_from_wh
     assert t.fragments(max_gap=15, heights=heights) == {}
     assert t.fragments(max_gap=15, heights=heights, guessed={1}) == {2: 1}
     far = [[_person(0.0, 5)] for _ in range(30)] + [[] for _ in range(6)] + \
-          [[_person(3.5 + 0.05 * (f - 36), 5)] for f in range(36, 60)]  # beyond JOIN_GATE (3)
+          [[_person(4.5 + 0.05 * (f - 36), 5)] for f in range(36, 60)]  # beyond JOIN_GATE (4)
     t = Tracker(min_hits=2, max_gap=3)
     _run(t, far)
     t.finish()
@@ -435,8 +453,9 @@ def _ended(key, first, last, start, end, vel=(0.0, 0.0)):
 def test_one_close_join_beats_two_far_ones():
     """A walker lost for 2 frames and picked up where they were heading is one person, although
     joining their two fragments to two other people's instead (each a long gap and metres away,
-    within the limits) would join more fragments."""
-    for off in (3.0, 4.0, 5.0):
+    within the limits) would join more fragments. (At 3 m, with JOIN_GATE 4 m, the one found late
+    stands 1.1 m from where the walker would be: as likely them, and no longer a test of this.)"""
+    for off in (4.0, 5.0, 6.0):
         t = Tracker(min_hits=2, max_gap=25)
         t.ended = [_ended(1, 0, 20, (-3, 5), (-2, 5), (0.05, 0)),  # the walker, lost at frame 20
                    _ended(2, 22, 50, (-1.9, 5), (-0.5, 5), (0.05, 0)),  # ... picked up at frame 22

@@ -256,9 +256,28 @@ def measurable(used: int, seen: int, min_used: int) -> bool:
     return used >= min_used and (used >= MOSTLY_HIDDEN_MIN_USED * min_used or used >= MIN_USED_SHARE * seen)
 
 
+END_USED = 10  # used frames at each end of a track whose median is its height there (joining fragments)
+
+
 def fragment_heights(people: dict[int, PersonRecord], min_used: int = 5) -> dict[int, float]:
     """Each track's median height, where it has ``min_used`` used frames (for joining fragments)."""
     return {pid: float(np.median(rec.heights)) for pid, rec in people.items() if len(rec.heights) >= min_used}
+
+
+def fragment_end_heights(people: dict[int, PersonRecord], min_used: int = 5,
+                         end_used: int = END_USED) -> dict[int, tuple[float, float]]:
+    """Each track's height at its start and at its end: medians of its first and last ``end_used``
+    used frames, where it has ``min_used`` used frames. Fragments of one person are compared where
+    one ended and the other started, nearly the same place and pose: a given camera that is off
+    reads a person some centimetres taller far away than near (vtest.avi with a camera refitted at
+    focal 760 px: one man 1.69 m over frames 400-515, 1.57 m standing near from 516), which their
+    whole-track medians would hold against a join."""
+    out = {}
+    for pid, rec in people.items():
+        h = np.asarray(rec.heights, float)
+        if len(h) >= min_used:
+            out[pid] = (float(np.median(h[:end_used])), float(np.median(h[-end_used:])))
+    return out
 
 
 def measured_against_a_guess(people: dict[int, PersonRecord]) -> set[int]:

@@ -40,9 +40,9 @@ from .errors import UserError
 from .frame_stages import frame_candidates, measure_silhouettes, track_and_record
 from .heights import WALKING_MPS, HeightMeter
 from .motion import background_and_unseen, enlarge_boxes, make_motion, noise_variance, same_light
-from .people import (came_out_from_behind, fragment_heights, is_fragment, is_still_phantom, join_fragments,
-                     measured_against_a_guess, summarise_people, untangle_pairs, without_merged_frames,
-                     without_the_one_behind)
+from .people import (came_out_from_behind, fragment_end_heights, fragment_heights, is_fragment, is_still_phantom,
+                     join_fragments, measured_against_a_guess, summarise_people, untangle_pairs,
+                     without_merged_frames, without_the_one_behind)
 from .result import Recorder, build_result
 from .tracker import Tracker
 from .video import VideoSource
@@ -273,6 +273,7 @@ class HeightMeasurer:
         max_step = opts.join_walk_mps / span if self.meter.camera is not None else None  # ground metres
         joined = self.tracker.fragments(max_gap=round(opts.join_gap_s * span), max_step=max_step,
                                         heights=fragment_heights(self.recorder.people),
+                                        end_heights=fragment_end_heights(self.recorder.people),
                                         blind_gap=round(opts.join_blind_gap_s * span),
                                         dark_gap=round(opts.join_dark_gap_s * span), frame_size=self.size,
                                         guessed=measured_against_a_guess(self.recorder.people))

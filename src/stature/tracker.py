@@ -39,9 +39,15 @@ from scipy.optimize import linear_sum_assignment
 from .appearance import Looks, colourfulness, distance, distances
 
 UNMATCHED = -1
-JOIN_GATE = 3.0  # fragments: the smallest gate (position units) between an end and a start
-# (2.0 before: vtest.avi measured with our camera and three others as wrong as a given one may be,
-# 4 encodings each, 238 of 16 x 19 people matched and 3 runs over 28 reported; 3.0: 245 and none)
+JOIN_GATE = 4.0  # fragments: the smallest gate (position units) between an end and a start
+# (2.0 at first: vtest.avi measured with our camera and three others as wrong as a given one may be,
+# 4 encodings each, 238 of 16 x 19 people matched and 3 runs over 28 reported; 3.0: 245 and none;
+# 4.0 with heights compared at the ends, JOIN_HEIGHT_DIFFERENCE: see that)
+JOIN_HEIGHT_DIFFERENCE = 0.12  # fragments: the most (metres) an end's height and a start's may differ
+# (0.08 before, whole tracks' medians. vtest.avi six encodings times four cameras, 24 x 19 people:
+# 386 matched, 11 runs with 17 or more, 2 over 28 reported; ends at 0.08: 384; ends at 0.12 and
+# JOIN_GATE 4: 399, 17 runs, none over 28. Real tracks' ends read some centimetres off: a foot
+# hidden as the crowd that ended one closes in, a camera that is off reads far and near apart)
 MAX_JOIN_OVERLAP = 10  # frames a later fragment may start before the earlier one was last seen
 BOX_MATCH_IOU = 0.4  # a detection overlapping a track's predicted box this much ...
 BOX_MATCH_REACH = 2.0  # ... may be this many gates from its predicted position
@@ -266,9 +272,11 @@ class Tracker:
         return sorted((t for t in self.ended if t.confirmed), key=lambda t: t.id)
 
     def fragments(self, max_gap: int, max_step: float | None = None, heights: dict | None = None,
-                  max_height_difference: float = 0.08, max_look_distance: float = MAX_LOOK_DISTANCE,
+                  max_height_difference: float = JOIN_HEIGHT_DIFFERENCE,
+                  max_look_distance: float = MAX_LOOK_DISTANCE,
                   blind_gap: int | None = None, dark_gap: int | None = None,
-                  frame_size: tuple[int, int] | None = None, guessed: set | None = None) -> dict[int, int]:
+                  frame_size: tuple[int, int] | None = None, guessed: set | None = None,
+                  end_heights: dict | None = None) -> dict[int, int]:
         """After :meth:`finish`: ``{id: earlier id}`` for confirmed tracks that continue an earlier
         one (a person lost for longer than the tracker's ``max_gap``, e.g. a long occlusion or a
         group, or picked up afresh while their old track still coasted: up to MAX_JOIN_OVERLAP
@@ -285,9 +293,13 @@ class Tracker:
           ``dark_gap`` frames, and where either was never seen apart from others, the torso
           colours must agree and the gap be at most ``blind_gap`` frames (defaults ``max_gap``);
         - is as tall, where ``heights`` (``{id: metres}``) knows both: within
-          ``max_height_difference``; but a height in ``guessed`` (ids whose every height was read
-          against a painted-in guess: a still person's head or shoes left in it) keeps no track
-          away that starts where it was (within its gate, JOIN_GATE at least): the person setting off;
+          ``max_height_difference``, the earlier one's height at its end against the later one's
+          at its start where ``end_heights`` (``{id: (start, end) metres}``) has them (nearly the
+          same place: a camera that is off reads one person taller far away than near, which
+          whole-track heights would hold against the join); but a height in ``guessed`` (ids
+          whose every height was read against a painted-in guess: a still person's head or shoes
+          left in it) keeps no track away that starts where it was (within its gate, JOIN_GATE at
+          least): the person setting off;
         - does not follow a track that left the view: with ``frame_size`` (w, h), one last seen
           within EXIT_MARGIN of the image's left, right or bottom side and not picked up within
           EXIT_GAP frames walked out (someone who comes back is counted as a new person, as
@@ -302,10 +314,12 @@ class Tracker:
         share of ``max_gap``), at most MAX_JOIN_COST; an end or a start may also stay unpaired at
         half that each, so that one close pair is not given up for two far ones. Chains resolve
         to their first track, and a link is dropped where the later track differs in height from
-        the chain's median or in look from the chain's last look (unmeasured or unseen fragments
-        in between would otherwise bridge two people)."""
+        the chain's median (with ``end_heights``: from the chain's last known end height) or in
+        look from the chain's last look (unmeasured or unseen fragments in between would otherwise
+        bridge two people)."""
         done = sorted((t for t in self.ended if t.confirmed), key=lambda t: t.first_frame)
         heights = heights or {}
+        ends = end_heights or {}
         guessed = guessed or set()
         blind_gap = max_gap if blind_gap is None else int(blind_gap)
         dark_gap = max_gap if dark_gap is None else int(dark_gap)
@@ -323,6 +337,8 @@ class Tracker:
                 if looks is None or gap > {"seen": max_gap, "dark": dark_gap, "unseen": blind_gap}[seen]:
                     continue  # looks like someone else, or lost for too long to tell
                 ha, hb = heights.get(a.id), heights.get(b.id)
+                if a.id in ends and b.id in ends:
+                    ha, hb = ends[a.id][1], ends[b.id][0]
                 if a.id in guessed and np.linalg.norm(a.pos - b.start_pos) <= max(a.gate, JOIN_GATE):
                     ha = None  # where a still person stood, measured against a guess, they set off
                 tall = 0.0 if ha is None or hb is None else abs(ha - hb) / max_height_difference
@@ -346,6 +362,7 @@ class Tracker:
         joined: dict[int, int] = {}
         chain_heights: dict[int, list[float]] = {}  # first id -> the known heights along its chain
         chain_look: dict[int, np.ndarray] = {}  # first id -> the latest known look along its chain
+        chain_members: dict[int, list[int]] = {}  # first id -> the later ids joined to it, in order
         for j, b in enumerate(done):  # by first frame: an earlier track's own join is known
             if j not in later_of:
                 continue
@@ -355,11 +372,16 @@ class Tracker:
             if a.looks.last is not None:
                 chain_look[first] = a.looks.last
             hb, look_b = heights.get(b.id), b.looks.first
-            if hs and hb is not None and abs(float(np.median(hs)) - hb) > max_height_difference:
+            if ends:
+                known = [k for k in [first] + chain_members.get(first, []) if k in ends and k not in guessed]
+                if known and b.id in ends and abs(ends[known[-1]][1] - ends[b.id][0]) > max_height_difference:
+                    continue
+            elif hs and hb is not None and abs(float(np.median(hs)) - hb) > max_height_difference:
                 continue
             if first in chain_look and look_b is not None and distance(chain_look[first], look_b) > max_look_distance:
                 continue
             joined[b.id] = first
+            chain_members.setdefault(first, []).append(b.id)
             if hb is not None:
                 hs.append(hb)
         return joined
