@@ -396,7 +396,8 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
     if short and not solve_camera:
         raise UserError(f"{short_sweep}: {film}")
     try:
-        rules = fit_all_rules(d, cf, size_m=marker.size_m)
+        with np.errstate(**({"divide": "ignore", "invalid": "ignore"} if short else {})):
+            rules = fit_all_rules(d, cf, size_m=marker.size_m)  # (short: degenerate, refused or flagged below)
     except (ValueError, np.linalg.LinAlgError):
         if not short:
             raise

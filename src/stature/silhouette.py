@@ -393,6 +393,7 @@ def _person_components(binary: np.ndarray, core, box, img: np.ndarray | None = N
     x, y, w, h, area = (stats[:, k] for k in range(5))
     within = (x >= bx0 - 0.1 * bw) & (x + w <= bx1 + 0.1 * bw) & (y >= by0 - 0.1 * bh) & (y < by1) \
         & (area >= 0.01 * bw * bh)
+    within[0] = False  # the label of what is not foreground (its box is the whole crop)
     if img is not None and bg is not None:
         for k in np.flatnonzero(within & ~keep):
             piece = (labels == k) & binary
