@@ -362,7 +362,7 @@ class Tracker:
         joined: dict[int, int] = {}
         chain_heights: dict[int, list[float]] = {}  # first id -> the known heights along its chain
         chain_look: dict[int, np.ndarray] = {}  # first id -> the latest known look along its chain
-        chain_members: dict[int, list[int]] = {}  # first id -> the later ids joined to it, in order
+        chain_end: dict[int, float] = {}  # first id -> the end height of its latest measured track (end_heights)
         for j, b in enumerate(done):  # by first frame: an earlier track's own join is known
             if j not in later_of:
                 continue
@@ -373,15 +373,17 @@ class Tracker:
                 chain_look[first] = a.looks.last
             hb, look_b = heights.get(b.id), b.looks.first
             if ends:
-                known = [k for k in [first] + chain_members.get(first, []) if k in ends and k not in guessed]
-                if known and b.id in ends and abs(ends[known[-1]][1] - ends[b.id][0]) > max_height_difference:
+                if first not in chain_end and first in ends and first not in guessed:
+                    chain_end[first] = ends[first][1]
+                if first in chain_end and b.id in ends and abs(chain_end[first] - ends[b.id][0]) > max_height_difference:
                     continue
             elif hs and hb is not None and abs(float(np.median(hs)) - hb) > max_height_difference:
                 continue
             if first in chain_look and look_b is not None and distance(chain_look[first], look_b) > max_look_distance:
                 continue
             joined[b.id] = first
-            chain_members.setdefault(first, []).append(b.id)
+            if b.id in ends and b.id not in guessed:
+                chain_end[first] = ends[b.id][1]
             if hb is not None:
                 hs.append(hb)
         return joined
