@@ -29,6 +29,7 @@ sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 
 import cctv  # noqa: E402
 import vtest  # noqa: E402
+from stature.evaluation import box_iou  # noqa: E402
 
 LABELS = os.path.join(HERE, "..", "tests", "data", "vtest_people.json")
 STAND_IN = [(seed, name) for seed in (1, 2, 3) for name in ("cctv-square", "cctv-steep")]
@@ -76,7 +77,7 @@ def _oracle_joins(measurer, truth: dict) -> dict[int, int]:
     owner = {}
     for tid, rec in measurer.recorder.people.items():
         votes = collections.Counter(p["id"] for frame, box, *_ in rec.rows for p in frames.get(frame, [])
-                                    if p.get("box_px") is not None and _iou(box, p["box_px"]) > 0.5)
+                                    if p.get("box_px") is not None and box_iou(box, p["box_px"]) > 0.5)
         if votes:
             owner[tid] = votes.most_common(1)[0][0]
     first, joined = {}, {}
@@ -84,13 +85,6 @@ def _oracle_joins(measurer, truth: dict) -> dict[int, int]:
         if t.id in owner:
             joined[t.id] = first.setdefault(owner[t.id], t.id)
     return {later: f for later, f in joined.items() if later != f}
-
-
-def _iou(a, b) -> float:
-    w = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    h = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - w * h
-    return w * h / union if union > 0 else 0.0
 
 
 def replay(folder: str, oracle: bool = False) -> None:
