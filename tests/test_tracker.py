@@ -217,6 +217,36 @@ def test_descriptors_tell_clothes_apart_whatever_the_background():
     assert np.all(np.isnan(describe(f1, box, m1, usable=[False])))  # overlapping others: no descriptor
 
 
+def test_a_sign_that_moved_a_pixel_in_front_of_a_person_is_not_their_look():
+    """A sign on a pole sways: the foreground mask holds its edges and print, and a person
+    standing behind it took its colour as their top's (vtest.avi). With the background image a
+    pixel that matches the background a pixel away is not the person's."""
+    from stature.appearance import describe, distance
+
+    TEAL, WHITE = (170, 160, 40), (235, 235, 235)
+    frame, box, mask = _painted(BLACK, JEANS)
+    background = np.full_like(frame, 128)
+    bare = describe(frame, box, mask, background=background)[0]
+    # the sign (teal with white print) over the middle of the top, in the background one pixel
+    # to the left of where it stands now; the mask has its outline and print as foreground
+    sign = np.zeros(frame.shape[:2], bool)
+    sign[60:95, 70:130] = True
+    print_rows = np.zeros_like(sign)
+    print_rows[68:90:4, 78:122] = True
+    painted = frame.copy()
+    painted[sign] = TEAL
+    painted[print_rows] = WHITE
+    background[np.roll(sign, -1, axis=1)] = TEAL
+    background[np.roll(print_rows, -1, axis=1)] = WHITE
+    mask_now = mask.copy()
+    moved = sign ^ np.roll(sign, -1, axis=1) | print_rows ^ np.roll(print_rows, -1, axis=1)
+    mask_now[moved | (sign & (mask > 0))] = 255
+    with_sign = describe(painted, box, mask_now, background=background)[0]
+    without_background = describe(painted, box, mask_now)[0]
+    assert distance(without_background, bare) > 0.3  # the sign's colours taken for the top's
+    assert distance(with_sign, bare) < 0.1
+
+
 def _look(top, legs=JEANS):
     from stature.appearance import describe
 

@@ -100,7 +100,7 @@ APART_MAX_MISSES = 5
 
 
 def track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Tracker, recorder: Recorder,
-                      fps: float, mask=None, unseen=None, two_headed=None) -> list:
+                      fps: float, mask=None, unseen=None, two_headed=None, background=None) -> list:
     if not candidates:
         tracker.update(index, np.zeros((0, 4)), np.zeros((0, 2)), 1.0)
         recorder.forget(tracker.alive_keys())
@@ -139,7 +139,8 @@ def track_and_record(frame, index, candidates, meter: HeightMeter, tracker: Trac
     # overlapping, cut or bent: rough, unless the detector is sure of a box shaped like one person
     # (people walking in pairs overlap all the time and must still be tracked)
     reliable = np.array([not c.reason or c.beside or _one_confident_person(c) for c in candidates])
-    looks = describe(frame, tight, mask, usable=[not c.reason and not c.beside for c in candidates])  # people standing apart
+    looks = describe(frame, tight, mask, usable=[not c.reason and not c.beside for c in candidates],  # people standing apart
+                     background=background)
     keys = tracker.update(index, boxes, positions, gates, reliable=reliable, features=torso_colours(frame, boxes),
                           looks=looks, crowded=occluded, starts=starts, groups=[c.beside for c in candidates])
     for person_id, new_id, since in tracker.splits:  # a track that went on with someone else since then

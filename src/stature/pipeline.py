@@ -387,7 +387,7 @@ class HeightMeasurer:
                                               walking_together(self.tracker, self.two_headed, index))
         with timer("tracker"):
             rows = track_and_record(normal, index, candidates, self.meter, self.tracker, self.recorder, self.fps, mask,
-                                     self.unseen, self.two_headed)
+                                     self.unseen, self.two_headed, background)
         if self._learns(index):
             protect = enlarge_boxes(np.array([c.box for c in candidates]).reshape(-1, 4), 0.2)
             if in_worker:  # before the next frame's subtraction, which is queued behind it
