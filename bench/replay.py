@@ -106,7 +106,7 @@ def _save_one(job: tuple, folder: str) -> str:
             media = accuracy.rendered(scene, RENDERED_CACHE)
             calibration = calibrate_video(media["calibration"], MarkerSpec(0.236, 0.034))
             pipeline.measure_video(media["people"], calibration, pipeline.MeasureOptions(method="metric"))
-            truth = dict(media["truth_data"]["people"], seen_whole=accuracy.frames_seen_whole(media["truth_data"]["people"]))
+            truth = media["truth_data"]["people"]
     finally:
         pipeline.HeightMeasurer.result = result
     kept["m"].meter._height_sigma = None  # a cached closure: built again when needed
