@@ -6,7 +6,7 @@ with the working tree's code, so a change to the joins or the summaries is score
 at once. The saved passes hold the tracker's state: a change to tracking needs ``save`` again.
 
     python bench/replay.py save DIR     # vtest.avi 6 encodings x 4 cameras + the CCTV stand-in (~15 min)
-    python bench/replay.py run DIR      # matched / reported / Spearman / offset per run and sums (~40 s)
+    python bench/replay.py run DIR      # matched / reported / Spearman / offset / height range / who is unmatched, per run and sums (~40 s)
     python bench/replay.py oracle DIR   # every track joined to the one its labelled person had before
     python bench/replay.py save DIR --rendered --jobs 2   # also the 91 rendered scenes (+ ~20 min)
 
@@ -186,23 +186,28 @@ def replay(folder: str, oracle: bool = False) -> None:
         if oracle:  # after result() has finished the tracks
             measurer.tracker.fragments = lambda *a, m=measurer, t=truth, **kw: _oracle_joins(m, t)
         res = measurer.result(tag)
+        heights = [p["height_m"] for p in res["people"] if p["height_m"] is not None]
+        span = f"heights {min(heights):.3f}-{max(heights):.3f} m" if heights else "no heights"
         if tag.startswith("cctv"):
             s = cctv.score(res, truth)
             matched, reported = s["matched"], s["reported"]
-            line = f"MAE {100 * (s['mae_m'] or 0):.1f} cm, Spearman {s['spearman']:.2f}"
+            line = f"MAE {100 * (s['mae_m'] or 0):.1f} cm, Spearman {s['spearman']:.2f}; {span}"
             group = "stand-in"
         else:
             group = tag.split("_")[1]
-            rep = vtest.identity_report(res, labels).splitlines()[1]
-            matched = int(rep.split(" of the 19")[0].rsplit(", ", 1)[1])
-            reported = int(rep.split(" people reported")[0].rsplit("; ", 1)[1])
-            line = vtest.box_height_report(res, labels, cams[group]).split(": ", 1)[-1]
-        sums[group].append((matched, reported))
+            rep = vtest.identity_report(res, labels).splitlines()
+            matched = int(rep[1].split(" of the 19")[0].rsplit(", ", 1)[1])
+            reported = int(rep[1].split(" people reported")[0].rsplit("; ", 1)[1])
+            missed = [r.split()[0] for r in rep[3:] if r.endswith("UNMATCHED")]
+            line = (vtest.box_height_report(res, labels, cams[group]).split(": ", 1)[-1]
+                    + f"; {span}; unmatched {' '.join(missed) or 'none'}")
+        sums[group].append((matched, reported, bool(heights) and 1.5 <= min(heights) and max(heights) <= 2.0))
         print(f"{tag:28s} matched {matched:2d}, reported {reported:2d}; {line}", flush=True)
     for group, runs in sums.items():
-        print(f"{group}: matched {sum(m for m, _ in runs)} ({' '.join(str(m) for m, _ in runs)}), "
-              f"runs with 17 or more {sum(m >= 17 for m, _ in runs)}, reported at most {max(r for _, r in runs)}")
-    print("all: matched", sum(m for runs in sums.values() for m, _ in runs))
+        print(f"{group}: matched {sum(m for m, _, _ in runs)} ({' '.join(str(m) for m, _, _ in runs)}), "
+              f"runs with 17 or more {sum(m >= 17 for m, _, _ in runs)}, reported at most {max(r for _, r, _ in runs)}, "
+              f"runs with every height in 1.5-2.0 m {sum(ok for *_, ok in runs)} of {len(runs)}")
+    print("all: matched", sum(m for runs in sums.values() for m, _, _ in runs))
 
 
 def main(argv=None) -> int:

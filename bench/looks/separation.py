@@ -4,7 +4,8 @@ how well a descriptor tells the same person (other frames) from someone else - R
 (>= 30 frames apart) - for single boxes and for 10-frame means (as the tracker averages).
 
 python bench/looks/separation.py [names...]   ("baseline": stature.appearance as it is; the other
-names are the candidates in descriptors.py)
+names are the candidates in descriptors.py, and "backbone L[/P]" the detector network's features,
+backbone.py)
 Crops (box + foreground mask from a median background) are cached in .cache/looks/crops.pkl:
   single: every labelled box (not hidden/shared, no overlap with another labelled box)
   track:  the same boxes with the 10 frames f..f+9 (boxes interpolated to f+10), mean descriptor
@@ -155,4 +156,8 @@ if __name__ == "__main__":
     print("dark boxes", DARK["single"].sum(), "dark windows", DARK["track"].sum())
     names = sys.argv[1:] or list(D.SPECS)
     for nm in names:
-        run(nm, D.SPECS[nm], data)
+        if nm.startswith("backbone"):  # the detector network's own features (backbone.py)
+            import backbone
+            run(nm, backbone.spec_for(nm), data)
+        else:
+            run(nm, D.SPECS[nm], data)
