@@ -161,6 +161,27 @@ def test_someone_who_walked_out_of_view_and_back_is_a_new_person():
     assert hidden.fragments(max_gap=15, frame_size=(640, 480)) == {2: 1}
 
 
+def test_someone_lost_at_the_side_and_found_again_where_they_were_stayed_in_view():
+    """A man in red at the image's right side, cut by it, missed for 10 frames and found again
+    0.3 m from where he was: he did not walk out (return_gap). Not so without it, for a dark top
+    (histograms tell those apart poorly), or without a height at both ends."""
+    red, black = _look(RED), _look(BLACK)
+    for look, ends, joined in ((red, {1: (1.7, 1.7), 2: (1.71, 1.71)}, {2: 1}), (black, {1: (1.7, 1.7), 2: (1.71, 1.71)}, {}),
+                               (red, {1: (1.7, 1.7)}, {})):
+        t = Tracker(min_hits=2, max_gap=3)
+        _run_looks(t, [[(*_person(2.9, 5), look)] for _ in range(20)] + [[] for _ in range(10)]
+                   + [[(*_person(2.6 - 0.02 * f, 5), look)] for f in range(20)])
+        assert [tr.id for tr in t.finish()] == [1, 2]
+        assert t.ended[0].box[2] >= 640 * (1 - EXIT_MARGIN)  # lost at the side
+        assert t.fragments(max_gap=15, frame_size=(640, 480), end_heights=ends) == {}
+        assert t.fragments(max_gap=15, frame_size=(640, 480), end_heights=ends, return_gap=20) == joined
+    far = Tracker(min_hits=2, max_gap=3)  # found again 1.5 m away: may have walked out and back
+    _run_looks(far, [[(*_person(2.9, 5), red)] for _ in range(20)] + [[] for _ in range(10)]
+               + [[(*_person(1.4 - 0.02 * f, 5), red)] for f in range(20)])
+    far.finish()
+    assert far.fragments(max_gap=15, frame_size=(640, 480), end_heights={1: (1.7, 1.7), 2: (1.7, 1.7)}, return_gap=20) == {}
+
+
 def test_someone_walking_into_view_later_does_not_continue_a_track_lost_inside_it():
     """A walker lost in the middle of the view, and 10 frames later someone coming in at the right
     side within reach: a new person (the mirror of walking out); picked up mid-view, joined."""

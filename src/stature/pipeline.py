@@ -90,6 +90,7 @@ class MeasureOptions:
     join_gap_s: float = 12.0  # a track starting this soon where an ended one was (heading) may continue it ...
     join_dark_gap_s: float = 8.0  # ... this soon where both wear dark or grey tops (looks tell little) ...
     join_blind_gap_s: float = 3.0  # ... this soon where either was never seen apart from others
+    join_return_gap_s: float = 3.0  # ... this soon where lost at the image's side but not walking out (Tracker.fragments)
     join_walk_mps: float = 1.0  # ... this far per second of the gap off (a group, an occluder), if as tall
     # Below this frame rate the spans above that tell people from pieces (min_seen_s, fragment_s,
     # min_seen_unmeasured_s, the join gaps and walk, the pairs' time together) and the background's
@@ -275,7 +276,8 @@ class HeightMeasurer:
                                         heights=fragment_heights(self.recorder.people),
                                         end_heights=fragment_end_heights(self.recorder.people),
                                         blind_gap=round(opts.join_blind_gap_s * span),
-                                        dark_gap=round(opts.join_dark_gap_s * span), frame_size=self.size,
+                                        dark_gap=round(opts.join_dark_gap_s * span),
+                                        return_gap=round(opts.join_return_gap_s * span), frame_size=self.size,
                                         guessed=measured_against_a_guess(self.recorder.people))
         joined = {later: first for later, first in joined.items()
                   if not is_still_phantom(self.recorder.people.get(later), opts.confirm_score)}

@@ -73,6 +73,7 @@ STILL_SPREAD = 0.25  # ... lie within this share of its gate of their mean stand
 FEET_HIDDEN_SHARE = 0.2  # a crowded box ending this share of its height above the predicted bottom: feet hidden
 JUMP_FRAMES = 5  # lone detections a jump from the prediction in so many frames in a row move the track ...
 JUMP_MIN_HEIGHT = 0.95  # ... unless their boxes are shorter than its last one by more than this share (cut by something in front)
+RETURN_REACH = 0.25  # fragments: a start this share of the join gate from an end at the side: back in view where lost
 COLOURED_TOP = 0.25  # fragments: a torso with this share of coloured pixels is told apart by its histogram
 _INFEASIBLE = 1e6
 
@@ -276,7 +277,7 @@ class Tracker:
                   max_look_distance: float = MAX_LOOK_DISTANCE,
                   blind_gap: int | None = None, dark_gap: int | None = None,
                   frame_size: tuple[int, int] | None = None, guessed: set | None = None,
-                  end_heights: dict | None = None) -> dict[int, int]:
+                  end_heights: dict | None = None, return_gap: int | None = None) -> dict[int, int]:
         """After :meth:`finish`: ``{id: earlier id}`` for confirmed tracks that continue an earlier
         one (a person lost for longer than the tracker's ``max_gap``, e.g. a long occlusion or a
         group, or picked up afresh while their old track still coasted: up to MAX_JOIN_OVERLAP
@@ -306,7 +307,12 @@ class Tracker:
           tracking ground truths count them; telling them apart from a look-alike is guesswork);
           nor, the other way round, is one first seen there more than EXIT_GAP frames after the
           earlier one's end: someone walking into the view (on vtest.avi a walker's first frames at
-          the right side went to the chain of someone lost 44 frames before, 4 m away).
+          the right side went to the chain of someone lost 44 frames before, 4 m away). Except
+          within ``return_gap`` frames for someone who stayed in view (:func:`_stayed_in_view`:
+          picked up again within RETURN_REACH of their gate, their colour histograms seen on both
+          ends and alike, both ends measured; on vtest.avi a woman on the grass by the bottom
+          edge, cut by it, was missed for 20 frames).
+
 
         Ends and starts are paired by one global assignment (Hungarian) on the sum of the squares
         of the reach used and of the appearance and height differences (each a share of its
@@ -331,9 +337,10 @@ class Tracker:
                 gap = b.first_frame - a.last_frame
                 if gap < -MAX_JOIN_OVERLAP or gap > max_gap or b.first_frame <= a.first_frame:
                     continue
-                if (exited or entered[j]) and gap > EXIT_GAP:
-                    continue
                 looks, seen = self._look_difference(a, b, max_look_distance)
+                if (exited or entered[j]) and gap > EXIT_GAP and not (
+                        return_gap is not None and gap <= return_gap and _stayed_in_view(a, b, seen, ends)):
+                    continue
                 if looks is None or gap > {"seen": max_gap, "dark": dark_gap, "unseen": blind_gap}[seen]:
                     continue  # looks like someone else, or lost for too long to tell
                 ha, hb = heights.get(a.id), heights.get(b.id)
@@ -624,6 +631,18 @@ def _with_unjoined(cost: np.ndarray, unjoined: float) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- box geometry (pure)
+def _stayed_in_view(a: Track, b: Track, seen: str, end_heights: dict) -> bool:
+    """Did ``a``, lost at the image's side, stay in view until ``b`` picked them up again? ``b``
+    starts within RETURN_REACH of the join gate of where ``a`` was on the ground, both looks were
+    seen (coloured tops, told apart by their histograms: dark or unseen ones are anyone's) and
+    both ends have a height (compared as for any join). Which way the lost box was moving does
+    not tell: a box cut by the frame's edge grows and shifts as the cut moves (vtest.avi: a woman
+    walking away from the bottom edge, her cut box's bottom moving down 7 px a frame)."""
+    if seen != "seen" or a.id not in end_heights or b.id not in end_heights:
+        return False
+    return bool(np.linalg.norm(a.pos - b.start_pos) <= RETURN_REACH * max(a.gate, b.gate, JOIN_GATE))
+
+
 def _entered(track: Track, frame_size) -> bool:
     """Was ``track`` first seen at the image's left, right or bottom side (walking into view)?"""
     return frame_size is not None and track.start_box is not None and at_image_side(track.start_box, frame_size, top=False)
