@@ -585,6 +585,36 @@ def test_the_frames_in_which_someone_hid_behind_a_walker_are_not_their_height():
     assert without_the_one_behind(rec, 60, min_used=6) is rec
 
 
+def test_a_track_that_went_on_with_someone_else_while_nobody_was_measured_is_two_people():
+    """A track reads 2.00 m for 40 frames, holds someone unmeasured for 60 (a crowd), then reads
+    1.76 m: two people, split where the stretch began (the later one takes its frames and the
+    track ids from there on). The same person read 0.1 m apart across it, a stretch shorter than
+    ``min_gap`` or too few frames after it to tell: one."""
+    from stature.people import split_at_height_steps
+
+    def record(after_m, gap, n_after=6):
+        rec = PersonRecord()
+        box = np.array([0.0, 0, 10, 40])
+        for f in range(40 + gap + n_after):
+            used = f < 40 or f >= 40 + gap
+            h = 2.00 if f < 40 else after_m
+            rec.add(FrameRow(f, box, np.zeros(2), np.zeros(2), h, used, "" if used else "occluded", 0.01, 0.001,
+                             score=0.9, box_ratio=1.0))
+        return rec
+
+    rec = record(1.76, 60)
+    out, tracks = split_at_height_steps({7: rec}, {7: [7, 9]}, min_gap=30, spans={7: (0, 50), 9: (60, 105)}, next_id=20)
+    assert sorted(out) == [7, 20]
+    assert list(out[7].frames) == list(range(40)) and out[7].last_frame == 39
+    assert list(out[20].frames) == list(range(100, 106)) and out[20].first_frame == 40
+    assert out[20].not_used == {"occluded": 60}
+    assert tracks == {7: [7], 20: [7, 9]}
+    assert len(rec.frames) == 46 and rec.last_frame == 105  # the record itself is left as it was
+    for other, min_gap in ((record(1.90, 60), 30), (record(1.76, 20), 30), (record(1.76, 60, n_after=2), 30)):
+        out, _ = split_at_height_steps({7: other}, {7: [7]}, min_gap=min_gap, spans={}, next_id=20)
+        assert list(out) == [7] and out[7] is other
+
+
 def test_the_tracker_coasts_over_ten_frames_at_least_whatever_the_frame_rate():
     from stature.pipeline import HeightMeasurer
 

@@ -313,6 +313,58 @@ BOX_RATIO_RANGE = (0.72, 1.3)
 MIN_BOX_RATIOS = 5  # used frames with a detector box needed to judge
 
 
+SWAP_STEP_M = 0.20  # a record's used frames before and after a stretch unmeasured reading this far apart (medians) ...
+SWAP_MIN_USED = 3  # ... with this many used frames on each side at least, are two people's
+
+
+def split_at_height_steps(records: dict[int, PersonRecord], tracks: dict[int, list[int]], min_gap: int,
+                          spans: dict[int, tuple[int, int]], next_id: int, step_m: float = SWAP_STEP_M,
+                          end_used: int = END_USED, min_used: int = SWAP_MIN_USED) -> tuple[dict, dict]:
+    """Records (and their track ids) with each one whose person changed while unmeasured split in
+    two: where ``min_gap`` frames or more pass between two used frames and the medians of the
+    ``end_used`` used frames before and after read over ``step_m`` apart (``min_used`` used frames
+    on each side at least), the rows from the first frame after the last used one are a new
+    record's, id ``next_id`` on. (vtest.avi, JPEG frames at 7 fps: a track held the bald man,
+    2.02 m on our camera, then went on, in the crowd where nobody was measured for 18 s, with
+    the blonde woman beside him and later her partner, 1.77 m; her labelled frames went to that
+    id, which reported his height: Spearman 0.77.) Where in the stretch the person changed is not
+    known: its start is taken, as a track that loses its person in a crowd takes up another
+    there. 0.20 m is well over what one person's frames spread; at 0.12-0.16 m couples walking
+    side by side, whose frames read 0.13-0.15 m apart across a stretch, were split and lost.
+    ``spans``: each track id's first and last frame, to share a record's track ids between its
+    parts. Records split are copies."""
+    out, out_tracks = {}, {}
+    for pid, rec in records.items():
+        parts = [(pid, rec)]
+        while True:
+            part_id, part = parts[-1]
+            frames = np.asarray(part.frames)
+            order = np.argsort(frames, kind="stable")
+            frames, heights = frames[order], np.asarray(part.heights, float)[order]
+            cut = None
+            for k in np.flatnonzero(np.diff(frames) >= max(int(min_gap), 1)):
+                before, after = heights[max(0, k + 1 - end_used):k + 1], heights[k + 1:k + 1 + end_used]
+                if min(len(before), len(after)) >= min_used \
+                        and abs(float(np.median(before)) - float(np.median(after))) > step_m:
+                    cut = int(frames[k]) + 1
+                    break
+            if cut is None:
+                break
+            part = copy.deepcopy(part) if part is rec else part
+            later = part.split_off(cut)
+            parts[-1] = (part_id, part)
+            parts.append((next_id, later))
+            next_id += 1
+        ids = tracks.get(pid, [pid])
+        for n, (part_id, part) in enumerate(parts):
+            out[part_id] = part
+            lo = part.first_frame if n else -1
+            hi = parts[n + 1][1].first_frame if n + 1 < len(parts) else None
+            out_tracks[part_id] = [t for t in ids if (hi is None or spans.get(t, (0, 0))[0] < hi)
+                                   and spans.get(t, (0, 1 << 30))[1] >= lo] or list(ids)
+    return out, out_tracks
+
+
 def box_ratio(rec: PersonRecord) -> float:
     """The median over a person's used frames of their pixels' head-to-sole length over the
     detector box's height (1.0 when fewer than MIN_BOX_RATIOS frames had a detector box)."""

@@ -42,7 +42,7 @@ from .heights import WALKING_MPS, HeightMeter
 from .motion import background_and_unseen, enlarge_boxes, make_motion, noise_variance, same_light
 from .people import (came_out_from_behind, fragment_end_heights, fragment_heights, is_fragment, is_still_phantom,
                      join_fragments, measured_against_a_guess, summarise_people, untangle_pairs,
-                     without_merged_frames, without_the_one_behind)
+                     split_at_height_steps, without_merged_frames, without_the_one_behind)
 from .result import Recorder, build_result
 from .tracker import Tracker
 from .video import VideoSource
@@ -90,6 +90,7 @@ class MeasureOptions:
     join_gap_s: float = 12.0  # a track starting this soon where an ended one was (heading) may continue it ...
     join_dark_gap_s: float = 8.0  # ... this soon where both wear dark or grey tops (looks tell little) ...
     join_blind_gap_s: float = 3.0  # ... this soon where either was never seen apart from others
+    swap_gap_s: float = 3.0  # a person unmeasured this long whose heights before and after differ: two people (people.split_at_height_steps)
     join_return_gap_s: float = 3.0  # ... this soon where lost at the image's side but not walking out (Tracker.fragments)
     join_walk_mps: float = 1.0  # ... this far per second of the gap off (a group, an occluder), if as tall
     # Below this frame rate the spans above that tell people from pieces (min_seen_s, fragment_s,
@@ -283,6 +284,11 @@ class HeightMeasurer:
                   if not is_still_phantom(self.recorder.people.get(later), opts.confirm_score)}
         records, tracks = join_fragments(self.recorder.people, joined)
         records = {pid: without_merged_frames(rec, opts.min_used) for pid, rec in records.items()}
+        if opts.swap_gap_s > 0:
+            records, tracks = split_at_height_steps(
+                records, tracks, round(opts.swap_gap_s * span),
+                {tid: (rec.first_frame, rec.last_frame) for tid, rec in self.recorder.people.items()},
+                next_id=max([*self.recorder.people, *(t.id for t in self.tracker.ended), 0]) + 1)
         people = summarise_people(records, tracks, fps, min_seen=self.min_seen, min_score=opts.confirm_score,
                                   min_used=opts.min_used)
         again = still_duplicates(people, records, self.meter, max_gap=round(opts.join_gap_s * span))
