@@ -90,9 +90,9 @@ class MeasureOptions:
     join_gap_s: float = 12.0  # a track starting this soon where an ended one was (heading) may continue it ...
     join_dark_gap_s: float = 8.0  # ... this soon where both wear dark or grey tops (looks tell little) ...
     join_blind_gap_s: float = 3.0  # ... this soon where either was never seen apart from others
-    swap_gap_s: float = 3.0  # a person unmeasured this long whose heights before and after differ: two people (people.split_at_height_steps)
-    join_return_gap_s: float = 3.0  # ... this soon where lost at the image's side but not walking out (Tracker.fragments)
+    join_return_gap_s: float = 3.0  # ... this soon where lost at the image's side and found again where they were (not walked out)
     join_walk_mps: float = 1.0  # ... this far per second of the gap off (a group, an occluder), if as tall
+    swap_gap_s: float = 3.0  # a person unmeasured this long whose heights before and after differ: two people (people.split_at_height_steps)
     # Below this frame rate the spans above that tell people from pieces (min_seen_s, fragment_s,
     # min_seen_unmeasured_s, the join gaps and walk, the pairs' time together) and the background's
     # bootstrap are counted in frames, as at this rate: the tracker's id switches and coasting last

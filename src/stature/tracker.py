@@ -313,7 +313,6 @@ class Tracker:
           ends and alike, both ends measured; on vtest.avi a woman on the grass by the bottom
           edge, cut by it, was missed for 20 frames).
 
-
         Ends and starts are paired by one global assignment (Hungarian) on the sum of the squares
         of the reach used and of the appearance and height differences (each a share of its
         limit: one difference near its limit costs more than several small ones) plus the gap (a
