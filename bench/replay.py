@@ -6,7 +6,7 @@ with the working tree's code, so a change to the joins or the summaries is score
 at once. The saved passes hold the tracker's state: a change to tracking needs ``save`` again.
 
     python bench/replay.py save DIR     # vtest.avi 6 encodings x 4 cameras + the CCTV stand-in (~15 min)
-    python bench/replay.py run DIR      # matched / reported / Spearman / offset / height range / who is unmatched, per run and sums (~40 s)
+    python bench/replay.py run DIR      # matched / reported / Spearman / offset / spread over visits / height range / who is unmatched, per run and sums (~40 s)
     python bench/replay.py oracle DIR   # every track joined to the one its labelled person had before
     python bench/replay.py save DIR --rendered --jobs 2   # also the 91 rendered scenes (+ ~20 min)
 
@@ -199,8 +199,9 @@ def replay(folder: str, oracle: bool = False) -> None:
             matched = int(rep[1].split(" of the 19")[0].rsplit(", ", 1)[1])
             reported = int(rep[1].split(" people reported")[0].rsplit("; ", 1)[1])
             missed = [r.split()[0] for r in rep[3:] if r.endswith("UNMATCHED")]
+            visits = vtest.visits_report(res, labels, cams[group]).split(": ", 1)[-1]
             line = (vtest.box_height_report(res, labels, cams[group]).split(": ", 1)[-1]
-                    + f"; {span}; unmatched {' '.join(missed) or 'none'}")
+                    + f"; over visits {visits.split(' about their mean ')[-1]}; {span}; unmatched {' '.join(missed) or 'none'}")
         sums[group].append((matched, reported, bool(heights) and 1.5 <= min(heights) and max(heights) <= 2.0))
         print(f"{tag:28s} matched {matched:2d}, reported {reported:2d}; {line}", flush=True)
     for group, runs in sums.items():

@@ -202,6 +202,19 @@ def identity_report(result: dict, labels: dict) -> str:
     return "\n".join(lines)
 
 
+def _label_box_heights(truth: dict, camera, image_size) -> dict[int, list[float]]:
+    """``{person: heights}``: each labelled box not cut by the frame, its top and bottom centre
+    through ``camera``."""
+    w, h = image_size
+    per: dict[int, list[float]] = {}
+    for frame in truth["frames"]:
+        for p in frame["people"]:
+            x0, y0, x1, y1 = p["box_px"]
+            if x0 > 1 and x1 < w - 2 and y1 < h - 2:
+                per.setdefault(p["id"], []).append(camera.height(((x0 + x1) / 2, y0), ((x0 + x1) / 2, y1)))
+    return per
+
+
 def box_height_report(result: dict, labels: dict, camera_json: str = CAMERA_JSON) -> str:
     """Reported heights against heights from the labels' boxes (as the held-out test derives
     heights from its annotators' boxes): each box's top and bottom centre through the camera
@@ -215,13 +228,7 @@ def box_height_report(result: dict, labels: dict, camera_json: str = CAMERA_JSON
     camera = _camera(camera_json)
     labels = dict(labels, frames={f: v for f, v in labels["frames"].items() if int(f) < result["frames"]})
     truth = truth_as_rendered(labels, split_exits=True)
-    w, h = result["image_size"]
-    per: dict[int, list[float]] = {}
-    for frame in truth["frames"]:
-        for p in frame["people"]:
-            x0, y0, x1, y1 = p["box_px"]
-            if x0 > 1 and x1 < w - 2 and y1 < h - 2:
-                per.setdefault(p["id"], []).append(camera.height(((x0 + x1) / 2, y0), ((x0 + x1) / 2, y1)))
+    per = _label_box_heights(truth, camera, result["image_size"])
     pairs = [(float(np.median(per[r["truth_id"]])), r["height_m"]) for r in match_people(result, truth)
              if r["matched"] and r["height_m"] is not None and r["truth_id"] in per
              and truth["people"][r["truth_id"]]["median_px"] >= MIN_PERSON_PX]
@@ -231,6 +238,38 @@ def box_height_report(result: dict, labels: dict, camera_json: str = CAMERA_JSON
     d = ours - box
     return (f"heights vs the labels' boxes ({len(d)} matched people with a height): mean absolute difference "
             f"{100 * np.abs(d).mean():.1f} cm, offset {100 * d.mean():+.1f} cm, Spearman {spearman(box, ours):.2f}")
+
+
+def visits_report(result: dict, labels: dict, camera_json: str = CAMERA_JSON) -> str:
+    """How alike one person's heights are over their visits (A01 comes into view four times: each
+    visit is a person of its own to the labels), without knowing anyone's true height: for the
+    people matched on two visits or more, the RMS of each visit's reported height about their
+    mean over visits, and the same for the labels' box heights (as :func:`box_height_report`).
+    Each visit is another stretch of ground, so this holds the camera's error across the view
+    too (session 32, every run: ours 1.5-3.2 cm, the labels' boxes 1.6-3.1 cm)."""
+    from cctv import match_people
+
+    camera = _camera(camera_json)
+    labels = dict(labels, frames={f: v for f, v in labels["frames"].items() if int(f) < result["frames"]})
+    truth = truth_as_rendered(labels, split_exits=True)
+    per = _label_box_heights(truth, camera, result["image_size"])
+    visits: dict[str, list[tuple[float, float]]] = {}
+    for r in match_people(result, truth):
+        if r["matched"] and r["height_m"] is not None and r["truth_id"] in per \
+                and truth["people"][r["truth_id"]]["median_px"] >= MIN_PERSON_PX:
+            name = truth["people"][r["truth_id"]]["name"].split("#")[0]
+            visits.setdefault(name, []).append((r["height_m"], float(np.median(per[r["truth_id"]]))))
+    ours, boxes = [], []
+    for pairs in visits.values():
+        if len(pairs) > 1:
+            o, b = np.array(pairs).T
+            ours += list(o - o.mean())
+            boxes += list(b - b.mean())
+    if not ours:
+        return "same person over visits: no one matched on two visits"
+    people = sum(len(v) > 1 for v in visits.values())
+    return (f"same person over visits ({people} people, {len(ours)} visits): RMS about their mean "
+            f"{100 * np.sqrt(np.mean(np.square(ours))):.1f} cm, the labels' boxes {100 * np.sqrt(np.mean(np.square(boxes))):.1f} cm")
 
 
 def own_box_report(result: dict, camera_json: str = CAMERA_JSON) -> str:
@@ -374,6 +413,7 @@ def main(argv=None) -> int:
             labels = json.load(f)
         print(identity_report(result, labels))
         print(box_height_report(result, labels, args.camera))
+        print(visits_report(result, labels, args.camera))
     print(own_box_report(result, args.camera))
     if args.json:
         with open(args.json, "w") as f:
