@@ -183,6 +183,7 @@ def test_known_camera_file_makes_a_camera_only_calibration(tmp_path, capsys):
     (lambda d: d.update(image_size=[640]), "image_size"),
     (lambda d: d.update(tvec=[0, -5.0, 0.0], rvec=[0, 0, 0]), "above the ground"),
     (lambda d: d.update(K="eye"), "numbers"),
+    (lambda d: d.update(tvec=[1000 * v for v in d["tvec"]]), "millimetres"),  # 2500 m up
 ])
 def test_known_camera_file_refusals(tmp_path, capsys, change, match):
     d = _camera_dict()
@@ -190,6 +191,23 @@ def test_known_camera_file_refusals(tmp_path, capsys, change, match):
     cam_file = tmp_path / "CAMERA.json"
     cam_file.write_text(json.dumps(d).replace("NaN", "NaN"))
     assert_refused(capsys, tmp_path, "--camera", cam_file, match=match)
+
+
+def test_a_camera_file_given_as_the_calibration_is_read_as_one(tmp_path, capsys):
+    """`stature measure --calibration CAMERA.json`: the camera file is read as `calibrate
+    --camera` reads it (the same camera, metric heights); a bad one is refused as there."""
+    cam_file = tmp_path / "CAMERA.json"
+    cam_file.write_text(json.dumps(_camera_dict()))
+    run_cli(capsys, "--camera", cam_file, "-o", tmp_path / "CAL.json")
+    direct, via = load_calibration(str(cam_file)), load_calibration(str(tmp_path / "CAL.json"))
+    assert direct.default_method == "metric" and direct.rules == {}
+    assert direct.source == via.source and direct.image_size == via.image_size
+    assert all(np.allclose(getattr(direct.camera, k), getattr(via.camera, k)) for k in ("K", "dist", "rvec", "tvec"))
+    d = _camera_dict()
+    d["K"] = [[600, 0, 320], [0, 600, 240]]
+    cam_file.write_text(json.dumps(d))
+    with pytest.raises(UserError, match=r"camera file .*K must be 3x3"):
+        load_calibration(str(cam_file))
 
 
 def test_camera_and_intrinsics_files_that_are_not_json(tmp_path, capsys):

@@ -190,9 +190,33 @@ def read_json_file(path: str, what: str):
         raise UserError(f"{what} file is not valid JSON (truncated?): {path}: {err.msg} at line {err.lineno}") from None
 
 
+CAMERA_KEYS = ("image_size", "K", "rvec", "tvec")  # a CAMERA.json (OpenCV's terms) has these, and no schema
+
+
+def is_camera_file(d) -> bool:
+    """Is this parsed JSON a CAMERA.json rather than a CAL.json?"""
+    return isinstance(d, dict) and "schema" not in d and all(k in d for k in CAMERA_KEYS)
+
+
+def camera_calibration(d: dict, path: str, expect_size=None) -> Calibration:
+    """The calibration of a known camera, from its CAMERA.json ``d`` (read from ``path``): metric
+    heights, no function rule; a bad camera is a one-line :class:`UserError`."""
+    try:
+        camera = camera_from_dict(d, expect_size=expect_size)
+    except ValueError as err:
+        raise UserError(f"camera file {path}: {err}") from None
+    cal = Calibration(image_size=camera.image_size, source={"kind": "camera-file", "camera": path})
+    cal.camera, cal.camera_report = camera, {"method": "camera-file", "warnings": []}
+    return cal
+
+
 def load_calibration(path: str) -> Calibration:
-    """Read and validate CAL.json; every problem is a one-line :class:`UserError`."""
-    return Calibration.from_dict(read_json_file(path, "calibration"), where=f"calibration file {path}")
+    """Read and validate CAL.json, or a CAMERA.json given in its place (read as
+    ``stature calibrate --camera`` would); every problem is a one-line :class:`UserError`."""
+    d = read_json_file(path, "calibration")
+    if is_camera_file(d):
+        return camera_calibration(d, path)
+    return Calibration.from_dict(d, where=f"calibration file {path}")
 
 
 def _plain(x):

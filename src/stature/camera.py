@@ -262,7 +262,15 @@ def camera_from_dict(d: dict, expect_size: tuple[int, int] | None = None) -> Cam
     cam = Camera((w, h), K, dist[:5], rvec, tvec, extras=dict(d.get("extras", {})))
     if cam.height_m <= 0:
         raise ValueError(f"camera is {cam.height_m:.3f} m above the ground: it must be above it (Z up, ground Z = 0)")
+    if cam.height_m > MAX_CAMERA_HEIGHT_M:
+        raise ValueError(f"camera is {cam.height_m:.0f} m above the ground: the world's units must be metres "
+                         "(tvec in millimetres? divide it by 1000)")
     return cam
+
+
+# Higher than this, a camera sees no person as more than a few pixels: the world's units are not
+# metres (a calibration in millimetres, as Tsai's tools write it, puts a CCTV camera 7000 "m" up)
+MAX_CAMERA_HEIGHT_M = 1000.0
 
 
 def rotation_from_angles(pitch_deg: float, roll_deg: float = 0.0, yaw_deg: float = 0.0) -> np.ndarray:

@@ -3,18 +3,14 @@ marker video refined by walkers -> CAL.json, and a short summary on stdout."""
 
 from __future__ import annotations
 
-from .calibration import Calibration, MarkerSpec, calibrate_video, parse_intrinsics, read_json_file
-from .camera import camera_from_dict
+from .calibration import Calibration, MarkerSpec, calibrate_video, camera_calibration, parse_intrinsics, read_json_file
 from .errors import UserError
 
 
-def load_camera_file(path: str, expect_size=None):
-    """CAMERA.json in OpenCV's terms (image_size, K, dist, rvec, tvec; world -> camera)."""
-    data = read_json_file(path, "camera")
-    try:
-        return camera_from_dict(data, expect_size=expect_size)
-    except ValueError as err:
-        raise UserError(f"camera file {path}: {err}") from None
+def load_camera_file(path: str, expect_size=None) -> Calibration:
+    """A calibration holding the camera of CAMERA.json in OpenCV's terms (image_size, K, dist,
+    rvec, tvec; world -> camera)."""
+    return camera_calibration(read_json_file(path, "camera"), path, expect_size)
 
 
 def load_intrinsics_file(path: str):
@@ -51,12 +47,12 @@ def calibration_from_args(args) -> Calibration:
         cal = calibrate_video(args.video, marker, rule=args.rule, intrinsics=intrinsics, quiet=args.quiet,
                               solve_camera=args.camera is None)
     if args.camera:
-        camera = load_camera_file(args.camera, expect_size=cal.image_size if cal else None)
+        known = load_camera_file(args.camera, expect_size=cal.image_size if cal else None)
         if cal is None:
-            cal = Calibration(image_size=camera.image_size, source={"kind": "camera-file", "camera": args.camera})
+            cal = known
         else:
             cal.source["camera"] = args.camera
-        cal.camera, cal.camera_report = camera, {"method": "camera-file", "warnings": []}
+            cal.camera, cal.camera_report = known.camera, known.camera_report
     if args.walkers:
         from .walkers import calibrate_from_walkers
 
