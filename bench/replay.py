@@ -7,6 +7,7 @@ at once. The saved passes hold the tracker's state: a change to tracking needs `
 
     python bench/replay.py save DIR     # vtest.avi 6 encodings x 4 cameras + the CCTV stand-in (~15 min)
     python bench/replay.py run DIR      # matched / reported / Spearman / offset / spread over visits / height range / who is unmatched, per run and sums (~40 s)
+    python bench/replay.py run DIR --set 'R(join_gap_s=15.0)'   # the same with a setting changed first
     python bench/replay.py oracle DIR   # every track joined to the one its labelled person had before
     python bench/replay.py save DIR --rendered --jobs 2   # also the 91 rendered scenes (+ ~20 min)
 
@@ -145,7 +146,7 @@ def _oracle_joins(measurer, truth: dict) -> dict[int, int]:
     return {later: f for later, f in joined.items() if later != f}
 
 
-def replay_rendered(folder: str, people: bool = False) -> None:
+def replay_rendered(folder: str, people: bool = False, setting: str | None = None) -> None:
     """The rendered scenes saved with ``save --rendered``: per group (standard, fresh) people
     found, MAE, worst error, intervals covering; with ``people`` each person's error."""
     from stature.evaluation import score_result
@@ -155,7 +156,9 @@ def replay_rendered(folder: str, people: bool = False) -> None:
         tag = os.path.basename(path)[len("rendered_"):-4]
         with open(path[:-4] + ".truth.json", encoding="utf-8") as f:
             truth = json.load(f)
-        score = score_result(vtest.load(path).result(tag), truth)
+        measurer = vtest.load(path)
+        apply_setting(measurer, setting)
+        score = score_result(measurer.result(tag), truth)
         for p in score.people:
             groups["fresh" if tag.startswith("f") and tag[1].isdigit() else "standard"].append(
                 (tag, p.truth_id, p.true_height_m, p.error_m, p.covered))
@@ -169,7 +172,23 @@ def replay_rendered(folder: str, people: bool = False) -> None:
                   f"{100 * max(errors):.1f} cm, intervals cover {sum(bool(c) for *_, e, c in rows if e is not None)}/{len(errors)}")
 
 
-def replay(folder: str, oracle: bool = False) -> None:
+def apply_setting(measurer, setting: str | None) -> None:
+    """Run ``setting`` (Python statements) on a loaded pass before its result stage: ``R(**kw)``
+    replaces MeasureOptions fields, ``T`` is stature.tracker, ``P`` stature.people (their
+    constants are read at call time), e.g. ``"R(join_gap_s=15.0)"`` or ``"T.JOIN_GATE = 5.0"``."""
+    if not setting:
+        return
+    import dataclasses
+
+    from stature import people, tracker
+
+    def R(**kw):
+        measurer.opts = dataclasses.replace(measurer.opts, **kw)
+
+    exec(setting, {"R": R, "T": tracker, "P": people, "m": measurer, "np": np})
+
+
+def replay(folder: str, oracle: bool = False, setting: str | None = None) -> None:
     with open(LABELS, encoding="utf-8") as f:
         labels = json.load(f)
     cams, sums = _cameras(), collections.defaultdict(list)
@@ -178,6 +197,7 @@ def replay(folder: str, oracle: bool = False) -> None:
         if tag.startswith("rendered_"):
             continue
         measurer = vtest.load(path)
+        apply_setting(measurer, setting)
         if tag.startswith("cctv"):
             with open(path[:-4] + ".truth.json", encoding="utf-8") as f:
                 truth = json.load(f)
@@ -218,13 +238,16 @@ def main(argv=None) -> int:
     ap.add_argument("--rendered", action="store_true", help="save: also the 91 rendered scenes")
     ap.add_argument("--jobs", type=int, default=1, help="save: passes in this many processes")
     ap.add_argument("--people", action="store_true", help="run: each rendered person's error")
+    ap.add_argument("--set", dest="setting", metavar="STATEMENTS",
+                    help="run: Python run on each pass first, e.g. 'R(join_gap_s=15.0)' or 'T.JOIN_GATE = 5.0' "
+                         "(R: MeasureOptions fields, T: stature.tracker, P: stature.people)")
     args = ap.parse_args(argv)
     if args.what == "save":
         save_all(args.folder, rendered=args.rendered, jobs=args.jobs)
     else:
-        replay(args.folder, oracle=args.what == "oracle")
+        replay(args.folder, oracle=args.what == "oracle", setting=args.setting)
         if args.what == "run":
-            replay_rendered(args.folder, people=args.people)
+            replay_rendered(args.folder, people=args.people, setting=args.setting)
     return 0
 
 
