@@ -162,3 +162,34 @@ def test_a_walker_whose_head_leaves_the_top_at_mid_stance_is_measured_from_the_d
         assert "censored" in person["components_m"]
     assert not peaks_cut_by_top(_walker_record(1.2, cut_top_above=None))  # seen whole: nothing changes
     assert not peaks_cut_by_top(_walker_record(0.0, cut_top_above=0.012))  # not walking: no gait dip
+
+
+def test_a_walker_with_too_few_frames_for_a_step_rhythm_is_taken_half_a_dip_up():
+    """A walker seen in 13 usable frames at 8.3 fps (about 5 a step: no rhythm to fit) caught the
+    head at every phase of the step, so their mean lies half the gait dip under their standing
+    height (rendered, every third frame: 1.68 m read 1.661, the interval not covering). Taken half
+    a dip up, with part of it in the interval as ``gait_unresolved``; someone standing as long is
+    left as they are."""
+    from stature.people import summarise_people
+    from stature.result import FrameRow, PersonRecord
+
+    def record(speed_mps, dip_m, seed):
+        rng = np.random.default_rng(seed)
+        phase = rng.uniform(0, 2 * np.pi)
+        rec = PersonRecord()
+        for f in range(13):
+            h = 1.68 - 0.5 * dip_m * (1 - np.cos(2 * np.pi * f / 5.1 + phase)) + rng.normal(0, 0.003)
+            rec.add(FrameRow(f, np.array([0.0, 5.0, 50.0, 200.0]), np.zeros(2), np.zeros(2), h, True, "", 0.009,
+                             0.002, 0.9, speed_mps, float("nan"), float("nan"), float("nan"), 1.0, False))
+        return rec
+
+    for seed in range(5):
+        walker = record(1.0, 0.04, seed)
+        plain = summarise_height(walker.frames, walker.heights, 8.3, 0.009, calibration_sigma_m=0.002)
+        assert plain.mode != "walking" and plain.height_m < 1.68 - 0.01  # short by about half the dip
+        person = summarise_people({1: walker}, {1: [1]}, 8.3, min_seen=5)[0]
+        assert abs(person["height_m"] - 1.68) < 0.01, seed
+        assert person["interval_m"][0] <= 1.68 <= person["interval_m"][1] and "gait_unresolved" in person["components_m"]
+        still = record(0.0, 0.0, seed)
+        standing = summarise_people({1: still}, {1: [1]}, 8.3, min_seen=5)[0]
+        assert abs(standing["height_m"] - 1.68) < 0.004 and "gait_unresolved" not in standing["components_m"]

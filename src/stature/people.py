@@ -23,7 +23,7 @@ import numpy as np
 from .heights import WALKING_MPS
 from .motion import enlarge_boxes
 from .result import PER_USED_FRAME, PersonRecord
-from .stats import stride_free_heights, summarise_height, with_censored_peaks
+from .stats import stride_free_heights, summarise_height, with_censored_peaks, with_unresolved_gait
 from .tracker import at_image_side, box_iou
 def is_phantom(record: PersonRecord, min_seen: int, min_score: float) -> bool:
     """A confirmed track that still is not a person: seen too briefly, or never recognised as a
@@ -235,6 +235,9 @@ def _near_side(box, frame_size) -> bool:
 STEP_PER_HEIGHT = 0.38  # a walker's step length over their height (0.36-0.45 in gait studies)
 
 
+WALKER_MPS = 0.6  # a person whose median speed is this or more walked (people stroll at 1.0-1.5 m/s)
+
+
 def step_frames(speed_mps: float, height_m: float, fps: float) -> float | None:
     """Expected step period (frames) of someone of this height walking at this speed."""
     if not speed_mps > 0.3:
@@ -411,6 +414,8 @@ def summarise_people(people: dict[int, PersonRecord], tracks: dict[int, list[int
                 s = summarise_height(rec.frames, heights, fps, **common, step_frames_hint=s.step_frames)
             if peaks_cut_by_top(rec):
                 s = with_censored_peaks(s)
+            elif s.mode != "walking" and speed >= WALKER_MPS:  # walked, but no step rhythm to fit
+                s = with_unresolved_gait(s)
             ratio = box_ratio(rec)
             if not BOX_RATIO_RANGE[0] <= ratio <= BOX_RATIO_RANGE[1]:  # not the person's pixels: no height
                 entry.update(height_m=None, interval_m=None, sigma_m=None, mode=None, box_ratio=ratio)

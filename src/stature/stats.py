@@ -115,8 +115,28 @@ def with_censored_peaks(summary: HeightSummary, dip_frac: float = CENSORED_DIP_F
     between what was measured and that plus the gait dip (``dip_frac`` of the height). It is taken
     at the middle, half the dip up, and half the dip is added to its 1-sigma as ``censored``."""
     half_dip = 0.5 * dip_frac * summary.height_m
-    components = dict(summary.components_m, censored=float(half_dip))
-    value = float(summary.height_m + half_dip)
+    return _raised(summary, half_dip, "censored", half_dip)
+
+
+UNRESOLVED_GAIT_SHARE = 0.5  # 1-sigma of that half dip, as a share of it (dips run 3-5 cm)
+
+
+def with_unresolved_gait(summary: HeightSummary, dip_frac: float = CENSORED_DIP_FRAC,
+                         share: float = UNRESOLVED_GAIT_SHARE) -> HeightSummary:
+    """The standing height of someone who walked but whose frames show no step rhythm to fit (few
+    frames, or few per step at a low frame rate): they caught the head at every phase of the step,
+    so their mean lies about half the gait dip (``dip_frac`` of the height) under the head's
+    height at mid-stance. It is taken half the dip up, with ``share`` of that in its 1-sigma as
+    ``gait_unresolved`` (rendered at 8.3 fps: a 1.68 m walker's 13 used frames read 1.9 cm short,
+    their interval not covering)."""
+    half_dip = 0.5 * dip_frac * summary.height_m
+    return _raised(summary, half_dip, "gait_unresolved", share * half_dip)
+
+
+def _raised(summary: HeightSummary, by_m: float, part: str, sigma_m: float) -> HeightSummary:
+    """``summary`` with its height ``by_m`` higher and ``sigma_m`` more in its 1-sigma as ``part``."""
+    components = dict(summary.components_m, **{part: float(sigma_m)})
+    value = float(summary.height_m + by_m)
     sigma, interval = _interval(value, components)
     return HeightSummary(value, interval, sigma, summary.mode, summary.n_frames, summary.step_frames,
                          summary.gait_dip_m, summary.n_steps, components)

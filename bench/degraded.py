@@ -1,0 +1,111 @@
+"""Accuracy on people videos worse than our renders: each standard rendered scene's people video
+(H.264 as rendered) re-encoded as MPEG-4 part 2 (mp4v), Motion JPEG and JPEG frames at quality 50
+and 25, and with only every 2nd or 3rd frame kept (12.5 and 8.3 fps: CCTV often records at 6-12),
+measured with the calibration of its own marker video and scored against the truth. Prints one
+line per scene and variant: size, each person's error (cm), intervals covering the truth, people
+reported.
+
+    python bench/degraded.py [SCENE ...]        # default: tilt18-720 two-crossing barrel present-from-frame-0
+
+Session 32 (errors cm, as rendered / mp4v / MJPG / JPEG q50 / q25): tilt18-720 -0.33 +0.40 /
+-0.10 +0.41 / -0.19 +0.42 / +0.21 +0.48 / +0.61 +0.43; two-crossing -0.56 +0.08 / -0.39 +0.14 /
+-0.28 +0.05 / +0.11 +0.10 / +1.16 +0.15; barrel +0.12 +0.17 / +0.14 +0.19 / +0.19 +0.20 / +0.39
++0.23 / +0.49 +0.34; present-from-frame-0 +0.07 +0.06 / +0.05 +0.11 / +0.07 +0.12 / +0.13 +0.21 /
++0.21 +2.45 (its walker at quality 25: blocks and ringing fitted as a 6.4 cm gait dip, the peaks
+high, not covered); every other interval covering, 2 of 2 reported everywhere. 12.5 / 8.3 fps:
+tilt18-720 -0.44 +0.00 / +0.28 +0.16, two-crossing -0.21 +0.04 / +0.57 +0.09, barrel +0.33 +0.23 /
++0.10 +0.22, present-from-frame-0 -0.01 +0.17 / +0.52 -0.00, all covering. At 8.3 fps a walker
+seen in 13 usable frames (about 5 a step) had no step rhythm to fit and read half a gait dip
+short, -1.9 cm, not covered (present-from-frame-0; tilt18-720 -1.5): `stats.with_unresolved_gait`
+since (-0.0 and +0.3).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import tempfile
+
+import cv2
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.join(HERE, "..", "src"))
+
+import accuracy  # noqa: E402
+from stature import pipeline, synth  # noqa: E402
+from stature.calibration import MarkerSpec, calibrate_video  # noqa: E402
+from stature.evaluation import score_result  # noqa: E402
+from stature.video import VideoSource  # noqa: E402
+
+CACHE = os.path.join(HERE, "..", ".cache", "bench")
+DEFAULT_SCENES = ("tilt18-720", "two-crossing", "barrel", "present-from-frame-0")
+
+
+def degraded(src: str, folder: str) -> list[tuple[str, str, float, int]]:
+    """``(name, path, fps, step)`` of ``src`` re-encoded each way into ``folder`` (the original
+    first), and with every ``step``-th frame only (the frame ``k * step`` of ``src`` is ``k``)."""
+    source = VideoSource(src)
+    fps = source.info.fps
+    frames = [frame for _, frame in source.frames(quiet=True)]
+    out = [("rendered (H.264)", src, fps, 1)]
+    for fourcc, ext in (("mp4v", ".mp4"), ("MJPG", ".avi")):
+        path = os.path.join(folder, fourcc + ext)
+        writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*fourcc), fps, (frames[0].shape[1], frames[0].shape[0]))
+        for frame in frames:
+            writer.write(frame)
+        writer.release()
+        out.append((fourcc, path, fps, 1))
+    for quality in (50, 25):
+        path = os.path.join(folder, f"jpeg{quality}")
+        os.makedirs(path)
+        for k, frame in enumerate(frames):
+            cv2.imwrite(os.path.join(path, f"frame_{k:04d}.jpg"), frame, [cv2.IMWRITE_JPEG_QUALITY, quality])
+        out.append((f"JPEG q{quality}", path, fps, 1))
+    for step in (2, 3):
+        path = os.path.join(folder, f"every{step}.avi")
+        writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"MJPG"), fps / step, (frames[0].shape[1], frames[0].shape[0]))
+        for frame in frames[::step]:
+            writer.write(frame)
+        writer.release()
+        out.append((f"{fps / step:.1f} fps (MJPG)", path, fps / step, step))
+    return out
+
+
+def _every(truth: dict, step: int) -> dict:
+    """The truth of a video of every ``step``-th frame."""
+    if step == 1:
+        return truth
+    frames = [dict(f, frame=f["frame"] // step) for f in truth["frames"] if f["frame"] % step == 0]
+    return dict(truth, frames=frames, fps=truth.get("fps", 25.0) / step)
+
+
+def _size_kb(path: str) -> int:
+    if os.path.isdir(path):
+        return sum(os.path.getsize(os.path.join(path, n)) for n in os.listdir(path)) // 1024
+    return os.path.getsize(path) // 1024
+
+
+def main(argv=None) -> int:
+    names = (argv if argv is not None else sys.argv[1:]) or list(DEFAULT_SCENES)
+    scenes = {sc.name: sc for sc in synth.standard_scenes()}
+    for name in names:
+        media = accuracy.rendered(scenes[name], CACHE)
+        calibration = calibrate_video(media["calibration"], MarkerSpec(0.236, 0.034))
+        folder = tempfile.mkdtemp(prefix="stature-degraded-")
+        try:
+            for how, path, fps, step in degraded(media["people"], folder):
+                result = pipeline.measure_video(path, calibration, pipeline.MeasureOptions(method="metric"), fps=fps)
+                score = score_result(result, _every(media["truth_data"]["people"], step))
+                errors = " ".join("missed" if p.error_m is None else f"{100 * p.error_m:+.2f}" for p in score.people)
+                covered = sum(bool(p.covered) for p in score.people if p.error_m is not None)
+                print(f"{name:14s} {how:17s} {_size_kb(path):6d} KB  errors cm {errors}  covered {covered}/"
+                      f"{len(score.people)}  reported {len(result['people'])}", flush=True)
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
