@@ -1,6 +1,7 @@
 """Accuracy on people videos worse than our renders: each standard rendered scene's people video
 (H.264 as rendered) re-encoded as MPEG-4 part 2 (mp4v), Motion JPEG and JPEG frames at quality 50
-and 25, and with only every 2nd or 3rd frame kept (12.5 and 8.3 fps: CCTV often records at 6-12),
+and 25, with only every 2nd or 3rd frame kept (12.5 and 8.3 fps: CCTV often records at 6-12), and
+shrunk to 0.5 and 0.35 of its size (its marker video too: people 60-125 px tall, as on CCTV),
 measured with the calibration of its own marker video and scored against the truth. Prints one
 line per scene and variant: size, each person's error (cm), intervals covering the truth, people
 reported.
@@ -14,7 +15,11 @@ Session 32 (errors cm, as rendered / mp4v / MJPG / JPEG q50 / q25): tilt18-720 -
 +0.21 +2.45 (its walker at quality 25: blocks and ringing fitted as a 6.4 cm gait dip, the peaks
 high, not covered); every other interval covering, 2 of 2 reported everywhere. 12.5 / 8.3 fps:
 tilt18-720 -0.44 +0.00 / +0.28 +0.16, two-crossing -0.21 +0.04 / +0.57 +0.09, barrel +0.33 +0.23 /
-+0.10 +0.22, present-from-frame-0 -0.01 +0.17 / +0.52 -0.00, all covering. At 8.3 fps a walker
++0.10 +0.22, present-from-frame-0 -0.01 +0.17 / +0.52 -0.00, all covering. 0.5x / 0.35x size:
+tilt18-720 +0.02 +0.01 / +1.00 +0.66, two-crossing -0.17 +0.84 / +0.88 +2.18, barrel +0.53 +0.45 /
++3.03 +3.84, present-from-frame-0 +0.25 +0.67 / +1.89 +3.17, all covering (barrel and
+present-from-frame-0 at 0.35x read +13.7 +22.7 and +8.6 +20.8, none covering, until the marker
+frames whose edge fit failed were left out where 10 others were fitted). At 8.3 fps a walker
 seen in 13 usable frames (about 5 a step) had no step rhythm to fit and read half a gait dip
 short, -1.9 cm, not covered (present-from-frame-0; tilt18-720 -1.5): `stats.with_unresolved_gait`
 since (-0.0 and +0.3).
@@ -43,41 +48,63 @@ CACHE = os.path.join(HERE, "..", ".cache", "bench")
 DEFAULT_SCENES = ("tilt18-720", "two-crossing", "barrel", "present-from-frame-0")
 
 
-def degraded(src: str, folder: str) -> list[tuple[str, str, float, int]]:
-    """``(name, path, fps, step)`` of ``src`` re-encoded each way into ``folder`` (the original
-    first), and with every ``step``-th frame only (the frame ``k * step`` of ``src`` is ``k``)."""
+SCALES = (0.5, 0.35)  # frames shrunk so (the marker video too): people 60-125 px tall, as on CCTV
+
+
+def shrunk(src: str, path: str, scale: float) -> float:
+    """``src`` with its frames ``scale`` times the size (area interpolation), as MJPG at ``path``;
+    returns its frame rate."""
+    source, writer = VideoSource(src), None
+    for _, frame in source.frames(quiet=True):
+        frame = cv2.resize(frame, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+        if writer is None:
+            writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"MJPG"), source.info.fps, (frame.shape[1], frame.shape[0]))
+        writer.write(frame)
+    writer.release()
+    return source.info.fps
+
+
+def degraded(src: str, folder: str) -> list[tuple[str, str, float, int, float]]:
+    """``(name, path, fps, step, scale)`` of ``src`` re-encoded each way into ``folder`` (the
+    original first), with every ``step``-th frame only (the frame ``k * step`` of ``src`` is
+    ``k``), and shrunk ``scale`` times (SCALES)."""
     source = VideoSource(src)
     fps = source.info.fps
     frames = [frame for _, frame in source.frames(quiet=True)]
-    out = [("rendered (H.264)", src, fps, 1)]
+    out = [("rendered (H.264)", src, fps, 1, 1.0)]
     for fourcc, ext in (("mp4v", ".mp4"), ("MJPG", ".avi")):
         path = os.path.join(folder, fourcc + ext)
         writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*fourcc), fps, (frames[0].shape[1], frames[0].shape[0]))
         for frame in frames:
             writer.write(frame)
         writer.release()
-        out.append((fourcc, path, fps, 1))
+        out.append((fourcc, path, fps, 1, 1.0))
     for quality in (50, 25):
         path = os.path.join(folder, f"jpeg{quality}")
         os.makedirs(path)
         for k, frame in enumerate(frames):
             cv2.imwrite(os.path.join(path, f"frame_{k:04d}.jpg"), frame, [cv2.IMWRITE_JPEG_QUALITY, quality])
-        out.append((f"JPEG q{quality}", path, fps, 1))
+        out.append((f"JPEG q{quality}", path, fps, 1, 1.0))
     for step in (2, 3):
         path = os.path.join(folder, f"every{step}.avi")
         writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"MJPG"), fps / step, (frames[0].shape[1], frames[0].shape[0]))
         for frame in frames[::step]:
             writer.write(frame)
         writer.release()
-        out.append((f"{fps / step:.1f} fps (MJPG)", path, fps / step, step))
+        out.append((f"{fps / step:.1f} fps (MJPG)", path, fps / step, step, 1.0))
+    for scale in SCALES:
+        path = os.path.join(folder, f"x{scale}.avi")
+        out.append((f"{scale:g}x size (MJPG)", path, shrunk(src, path, scale), 1, scale))
     return out
 
 
-def _every(truth: dict, step: int) -> dict:
-    """The truth of a video of every ``step``-th frame."""
-    if step == 1:
-        return truth
-    frames = [dict(f, frame=f["frame"] // step) for f in truth["frames"] if f["frame"] % step == 0]
+def _truth_of(truth: dict, step: int, scale: float) -> dict:
+    """The truth of a video of every ``step``-th frame, shrunk ``scale`` times (boxes scaled)."""
+    def person(p):
+        return dict(p, box_px=[v * scale for v in p["box_px"]]) if p.get("box_px") is not None else p
+
+    frames = [dict(f, frame=f["frame"] // step, people=[person(p) for p in f["people"]])
+              for f in truth["frames"] if f["frame"] % step == 0]
     return dict(truth, frames=frames, fps=truth.get("fps", 25.0) / step)
 
 
@@ -92,12 +119,16 @@ def main(argv=None) -> int:
     scenes = {sc.name: sc for sc in synth.standard_scenes()}
     for name in names:
         media = accuracy.rendered(scenes[name], CACHE)
-        calibration = calibrate_video(media["calibration"], MarkerSpec(0.236, 0.034))
         folder = tempfile.mkdtemp(prefix="stature-degraded-")
+        calibrations = {1.0: calibrate_video(media["calibration"], MarkerSpec(0.236, 0.034))}
+        for scale in SCALES:  # the marker video shrunk as the people video is
+            path = os.path.join(folder, f"marker-x{scale}.avi")
+            shrunk(media["calibration"], path, scale)
+            calibrations[scale] = calibrate_video(path, MarkerSpec(0.236, 0.034))
         try:
-            for how, path, fps, step in degraded(media["people"], folder):
-                result = pipeline.measure_video(path, calibration, pipeline.MeasureOptions(method="metric"), fps=fps)
-                score = score_result(result, _every(media["truth_data"]["people"], step))
+            for how, path, fps, step, scale in degraded(media["people"], folder):
+                result = pipeline.measure_video(path, calibrations[scale], pipeline.MeasureOptions(method="metric"), fps=fps)
+                score = score_result(result, _truth_of(media["truth_data"]["people"], step, scale))
                 errors = " ".join("missed" if p.error_m is None else f"{100 * p.error_m:+.2f}" for p in score.people)
                 covered = sum(bool(p.covered) for p in score.people if p.error_m is not None)
                 print(f"{name:14s} {how:17s} {_size_kb(path):6d} KB  errors cm {errors}  covered {covered}/"

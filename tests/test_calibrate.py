@@ -320,6 +320,24 @@ def test_refuses_too_few_frames_and_a_narrow_sweep(media, tmp_path, capsys):
     assert_refused(capsys, tmp_path, still, *MARKER, match="covers only")
 
 
+def test_refuses_a_marker_too_small_to_find_its_edges(media, tmp_path, capsys):
+    """The marker video at 0.4 of its size: the marker is 6-11 px tall, the bias-free edge fit
+    fails in 11 of its 14 frames, and the detector's own corners there (~0.5 px inside the true
+    ones, 5-10 % of the marker) put the camera 2.09 m up for 2.50 (its sigma 0.09 m): refused, with
+    what to film instead. At half size (17 frames, 6 of them unrefined but 12 px tall or more) it
+    still calibrates, within 2 cm."""
+    path, _, cam = media.scene("tilt10")
+    frames = _frames(path)
+    small = media.frames_video("small", [cv2.resize(f, None, fx=0.4, fy=0.4, interpolation=cv2.INTER_AREA)
+                                         for f in frames])
+    line = assert_refused(capsys, tmp_path, small, *MARKER, match="large enough to find its edges")
+    assert "nearer or at a higher resolution" in line
+    half = media.frames_video("half", [cv2.resize(f, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
+                                       for f in frames])
+    cal = calibrate_video(str(half), MarkerSpec(SIZE_M, MARGIN_M))
+    assert abs(cal.camera.height_m - cam.height_m) < 0.02
+
+
 # ---------------------------------------------------------------------------------- CAL.json
 def _valid_cal(tmp_path) -> dict:
     from stature.rules import fit_rule

@@ -236,6 +236,10 @@ def _plain(x):
 
 # ---------------------------------------------------------------------------------- from a marker video
 MIN_MARKER_FRAMES = 10
+# The detector's own corners (where the bias-free edge fit failed) sit ~0.3-1 px inside the true
+# ones: 2-3 % of a 20 px marker, but 5-10 % of one under this many pixels tall, which put a camera
+# 2.09 m up for 2.50 (sigma 0.09: the bundle does not know the bias). Such frames are left out.
+UNREFINED_MIN_PX = 12.0
 MIN_DISTANCE_SPAN_FRAC = 0.1  # of the frame height: the rules need the marker at varied distances
 EDGE_BORDER_PX = 2.0  # a marker this close to the frame's edge is not wholly in view
 
@@ -400,14 +404,26 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
         seen = [s for s in seen if s[1] == _moving_marker(seen, h)]
     refined = [s for s in seen if s[3]]
     n_unrefined = len(seen) - len(refined)
-    if len(refined) >= max(MIN_MARKER_FRAMES, len(seen) // 2):
+    tiny = 0
+    if len(refined) >= MIN_MARKER_FRAMES:
         seen = refined  # the detector's own corners sit ~0.3-1 px inside: keep them out
+    else:  # too few without them: only where the marker is big enough for their bias to be small
+        from . import markers
+
+        big = [ok or markers.height_px(np.asarray(c, float)) >= UNREFINED_MIN_PX for _, _, c, ok in seen]
+        tiny = len(seen) - sum(big)
+        seen = [x for x, keep in zip(seen, big) if keep]
     roll = 0.0
     if not marker.on_floor and len(seen) >= MIN_MARKER_FRAMES:
         quads = np.array([c for _, _, c, _ in seen], float)
         roll = roll_from_verticals(quads[:, [0, 1]].reshape(-1, 2), quads[:, [3, 2]].reshape(-1, 2), (w, h))
     observations = [marker_observation(i, mid, c, (w, h), marker, ok, roll) for i, mid, c, ok in seen]
     if len(observations) < MIN_MARKER_FRAMES:
+        if tiny:
+            raise UserError(f"only {len(observations)} frames of {video_path} show the whole marker large enough to "
+                            f"find its edges ({tiny} more show it under {UNREFINED_MIN_PX:g} px tall, where its corners "
+                            f"cannot be located to a fraction of a pixel); need at least {MIN_MARKER_FRAMES}: film it "
+                            "nearer or at a higher resolution, or use a bigger marker")
         raise UserError(f"only {len(observations)} frames of {video_path} show the whole marker; need at least "
                         f"{MIN_MARKER_FRAMES}: film it longer, moving from near to far")
     d = np.array([o["ground_distance_px"] for o in observations])
