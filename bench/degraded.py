@@ -33,6 +33,7 @@ import sys
 import tempfile
 
 import cv2
+import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
@@ -49,6 +50,8 @@ DEFAULT_SCENES = ("tilt18-720", "two-crossing", "barrel", "present-from-frame-0"
 
 
 SCALES = (0.5, 0.35)  # frames shrunk so (the marker video too): people 60-125 px tall, as on CCTV
+NOISE_SIGMA = 6.0  # grey levels of sensor noise added (the renders have 2)
+BLUR_SIGMA = 1.0  # px of Gaussian blur (defocus, a soft lens)
 
 
 def shrunk(src: str, path: str, scale: float) -> float:
@@ -95,6 +98,15 @@ def degraded(src: str, folder: str) -> list[tuple[str, str, float, int, float]]:
     for scale in SCALES:
         path = os.path.join(folder, f"x{scale}.avi")
         out.append((f"{scale:g}x size (MJPG)", path, shrunk(src, path, scale), 1, scale))
+    rng = np.random.default_rng(0)
+    for how, change in ((f"noise sigma {NOISE_SIGMA:g}", lambda f: np.clip(f + rng.normal(0, NOISE_SIGMA, f.shape), 0, 255)),
+                        (f"blur sigma {BLUR_SIGMA:g} px", lambda f: cv2.GaussianBlur(f, (0, 0), BLUR_SIGMA))):
+        path = os.path.join(folder, how.replace(" ", "_") + ".avi")
+        writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"MJPG"), fps, (frames[0].shape[1], frames[0].shape[0]))
+        for frame in frames:
+            writer.write(change(frame.astype(np.float32)).astype(np.uint8))
+        writer.release()
+        out.append((how, path, fps, 1, 1.0))
     return out
 
 
