@@ -1,12 +1,13 @@
 """Accuracy on people videos worse than our renders: each standard rendered scene's people video
 (H.264 as rendered) re-encoded as MPEG-4 part 2 (mp4v), Motion JPEG and JPEG frames at quality 50
-and 25, with only every 2nd or 3rd frame kept (12.5 and 8.3 fps: CCTV often records at 6-12), and
-shrunk to 0.5 and 0.35 of its size (its marker video too: people 60-125 px tall, as on CCTV),
-measured with the calibration of its own marker video and scored against the truth. Prints one
+and 25, with only every 2nd or 3rd frame kept (12.5 and 8.3 fps: CCTV often records at 6-12),
+shrunk to 0.5 and 0.35 of its size (its marker video too: people 60-125 px tall, as on CCTV), with
+sensor noise (sigma 6 grey levels) or a 1 px blur added, measured with the calibration of its own
+marker video and scored against the truth. Prints one
 line per scene and variant: size, each person's error (cm), intervals covering the truth, people
 reported.
 
-    python bench/degraded.py [SCENE ...]        # default: tilt18-720 two-crossing barrel present-from-frame-0
+    python bench/degraded.py [SCENE ...]        # default: tilt18-720 two-crossing barrel present-from-frame-0 (~20 min)
 
 Session 32 (errors cm, as rendered / mp4v / MJPG / JPEG q50 / q25): tilt18-720 -0.33 +0.40 /
 -0.10 +0.41 / -0.19 +0.42 / +0.21 +0.48 / +0.61 +0.43; two-crossing -0.56 +0.08 / -0.39 +0.14 /
@@ -19,7 +20,10 @@ tilt18-720 -0.44 +0.00 / +0.28 +0.16, two-crossing -0.21 +0.04 / +0.57 +0.09, ba
 tilt18-720 +0.02 +0.01 / +1.00 +0.66, two-crossing -0.17 +0.84 / +0.88 +2.18, barrel +0.53 +0.45 /
 +3.03 +3.84, present-from-frame-0 +0.25 +0.67 / +1.89 +3.17, all covering (barrel and
 present-from-frame-0 at 0.35x read +13.7 +22.7 and +8.6 +20.8, none covering, until the marker
-frames whose edge fit failed were left out where 10 others were fitted). At 8.3 fps a walker
+frames whose edge fit failed were left out where 10 others were fitted). Noise of sigma 6 grey levels
+/ a 1 px Gaussian blur: tilt18-720 -0.22 +0.43 / +0.15 +0.80, two-crossing -0.63 +0.06 / +0.08 +0.79,
+barrel +0.16 +0.19 / +0.62 +0.19, present-from-frame-0 +0.06 +0.02 / +0.74 +0.85, all covering (a
+blur spreads the outline: heights up by up to 0.8 cm). At 8.3 fps a walker
 seen in 13 usable frames (about 5 a step) had no step rhythm to fit and read half a gait dip
 short, -1.9 cm, not covered (present-from-frame-0; tilt18-720 -1.5): `stats.with_unresolved_gait`
 since (-0.0 and +0.3).
