@@ -168,6 +168,37 @@ def test_a_measurement_at_a_given_frame_rate(slow_server, web_media, calibration
     assert job["params"]["fps"] == 30.0 and job["result"]["fps"] == 30.0
 
 
+def test_a_known_camera_is_a_calibration_of_its_own(server, tiny_video):
+    """A CAMERA.json uploaded alone (no marker video) is a calibration holding that camera, metric
+    heights and no function rule, as `stature calibrate --camera` writes it; its page says so; a
+    measurement can pick it. A bad camera file is refused with its one-line problem."""
+    from stature.camera import Camera
+
+    camera = Camera.from_pose((96, 64), 90.0, 2.5, 12.0).to_dict()
+    status, body = server.post("/api/calibrations", {}, {"camera": ("CAMERA.json", json.dumps(camera).encode())})
+    assert status == 202, body
+    job = server.wait("calibration", body["id"], timeout=60)
+    assert job["status"] == "done", job
+    cal = job["calibration"]
+    assert cal["schema"] == "stature.calibration" and cal["rules"] == {} and not cal["observations"]
+    assert cal["camera"]["K"] == camera["K"] and cal["source"]["kind"] == "camera-file"
+    status, page = server.get(f"/calibrations/{body['id']}")
+    assert status == 200 and b"a known camera (CAMERA.json)" in page and b"cf-chart" not in page
+    status, started = server.post("/api/measurements", {"calibration_id": body["id"], "method": "metric"},
+                                  {"video": ("p.avi", tiny_video)})
+    assert status == 202, started
+    status, refused = server.post("/api/measurements", {"calibration_id": body["id"], "method": "rule"},
+                                  {"video": ("p.avi", tiny_video)})
+    assert status == 400 and "no function rule" in refused["error"]
+    for data, code, words in ((json.dumps(dict(camera, K=[[1, 0, 0]])).encode(), 400, "K must be 3x3"),
+                              (b"not json at all", 415, "is not JSON"),
+                              (json.dumps(dict(camera, tvec=[1000 * v for v in camera["tvec"]])).encode(), 400,
+                               "millimetres")):
+        status, bad = server.post("/api/calibrations", {}, {"camera": ("CAMERA.json", data)})
+        assert status == code and words in bad["error"] and "\n" not in bad["error"], bad
+    _still_up(server)
+
+
 def test_missing_video_is_400(server):
     status, body = server.post("/api/calibrations", {"marker_size": "0.2"})
     assert status == 400 and "no video file" in body["error"]

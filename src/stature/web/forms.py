@@ -7,6 +7,7 @@ upload is stored under a generated name with an extension chosen from its conten
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import unicodedata
@@ -189,6 +190,41 @@ def save_video(upload, folder: str, field: str = "video") -> tuple[str, str]:
     except FormError:
         os.unlink(path)
         raise
+    return path, shown
+
+
+MAX_CAMERA_BYTES = 64 * 1024  # a CAMERA.json is a few hundred bytes
+
+
+def save_camera_file(upload, folder: str, field: str = "camera") -> tuple[str, str]:
+    """Store an uploaded CAMERA.json (OpenCV's terms: image_size, K, dist, rvec, tvec) in
+    ``folder`` as ``input.json`` after checking it as ``stature calibrate --camera`` does.
+
+    Returns ``(path, display_name)``. Raises :class:`FormError` (and leaves nothing behind) when
+    there is no file, it is empty, too big, not JSON or not a camera (its one-line problem)."""
+    from ..camera import camera_from_dict
+
+    if upload is None or not getattr(upload, "filename", None):
+        raise FormError(f"no {field} file in the upload (send it as multipart field {field!r})")
+    shown = display_name(upload.filename)
+    data = upload.stream.read(MAX_CAMERA_BYTES + 1)
+    if not data:
+        raise FormError(f"the uploaded file {shown!r} is empty")
+    if len(data) > MAX_CAMERA_BYTES:
+        raise FormError(f"the camera file {shown!r} is over {MAX_CAMERA_BYTES // 1024} KB: not a CAMERA.json")
+    try:
+        camera = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError):
+        raise FormError(f"the camera file {shown!r} is not JSON (a CAMERA.json: image_size, K, dist, rvec, tvec)",
+                        status=415) from None
+    try:
+        camera_from_dict(camera)
+    except ValueError as err:
+        raise FormError(f"camera file {shown!r}: {err}") from None
+    os.makedirs(folder, exist_ok=True)
+    path = os.path.join(folder, "input.json")
+    with open(path, "wb") as f:
+        f.write(data)
     return path, shown
 
 

@@ -137,7 +137,11 @@ def openapi_schema(max_upload_bytes: int) -> dict:
                 "points": {"type": "array", "items": _ref("PointPair")},
                 "result": {"type": ["object", "null"], "description": "measure_points' RESULT dict: people "
                                                                       "with height_m and interval_m [lo, hi]"}}},
-            "CalibrationForm": {"type": "object", "required": ["video", "marker_size"], "properties": {
+            "CalibrationForm": {"type": "object", "description": "a marker video with its size, or a camera file "
+                                "alone", "properties": {
+                "camera": {"type": "string", "format": "binary",
+                           "description": "CAMERA.json of a known camera (OpenCV's terms: image_size, K, dist, rvec, "
+                                          "tvec; world to camera, metres, Z up, ground Z = 0): no marker video then"},
                 "video": {"type": "string", "format": "binary", "description": "video of the ArUco marker "
                                                                                "moved across the ground"},
                 "marker_size": {"type": "number", "exclusiveMinimum": 0, "description": "marker side, metres"},

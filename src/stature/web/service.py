@@ -26,6 +26,9 @@ class Service:
 
     # ----------------------------------------------------------------- starting jobs
     def submit_calibration(self, form, files) -> str:
+        camera = files.get("camera")
+        if camera is not None and getattr(camera, "filename", None):  # a known camera, no marker video
+            return self._submit("calibration", {"camera_file": True}, camera, save=forms.save_camera_file)
         params = forms.calibration_params(form)
         return self._submit("calibration", params, files.get("video"))
 
@@ -42,11 +45,11 @@ class Service:
         params = forms.measurement_params(form, calibration["result"])
         return self._submit("measurement", params, files.get("video"), calibration_id=calibration_id)
 
-    def _submit(self, kind: str, params: dict, upload, calibration_id: str | None = None) -> str:
+    def _submit(self, kind: str, params: dict, upload, calibration_id: str | None = None, save=forms.save_video) -> str:
         job_id = new_job_id()
         folder = self.store.job_dir(job_id)
         try:
-            _, shown = forms.save_video(upload, folder)
+            _, shown = save(upload, folder)
             self.store.add(job_id, kind, params, upload_name=shown, calibration_id=calibration_id)
         except BaseException:
             shutil.rmtree(folder, ignore_errors=True)

@@ -49,9 +49,14 @@ class Reporter:
 
 
 def run_calibration(job_dir: str, job: dict, report: Reporter) -> None:
-    from ..calibration import MarkerSpec, calibrate_video
+    from ..calibration import MarkerSpec, calibrate_video, camera_calibration, read_json_file
 
     p = job["params"]
+    if p.get("camera_file"):  # a known camera (checked on upload): the calibration holds it alone
+        camera_calibration(read_json_file(job["input"], "camera"), "CAMERA.json").save(
+            os.path.join(job_dir, CALIBRATION_FILE))
+        report(1.0)
+        return
     marker = MarkerSpec(size_m=p["marker_size"], margin_m=p["marker_margin"], dictionary=p["dictionary"],
                         marker_id=p["marker_id"], on_floor=bool(p.get("on_floor")))
     calibration = calibrate_video(job["input"], marker, rule=p.get("rule"), quiet=True, progress=report)
