@@ -20,7 +20,10 @@ tilt18-720 -0.44 +0.00 / +0.28 +0.16, two-crossing -0.21 +0.04 / +0.57 +0.09, ba
 tilt18-720 +0.02 +0.01 / +1.00 +0.66, two-crossing -0.17 +0.84 / +0.88 +2.18, barrel +0.53 +0.45 /
 +3.03 +3.84, present-from-frame-0 +0.25 +0.67 / +1.89 +3.17, all covering (barrel and
 present-from-frame-0 at 0.35x read +13.7 +22.7 and +8.6 +20.8, none covering, until the marker
-frames whose edge fit failed were left out where 10 others were fitted). Noise of sigma 6 grey levels
+frames whose edge fit failed were left out where 10 others were fitted). With the true camera instead
+(scaled): 0.5x / 0.35x barrel +0.34 -0.22 / +0.46 +0.39, present-from-frame-0 +0.06 +0.17 / +0.02
++0.83, two-crossing -0.44 +0.07 / +0.01 +0.70: people 60-90 px tall are measured within 0.9 cm;
+the rest is the calibration from 8-11 px markers. Noise of sigma 6 grey levels
 / a 1 px Gaussian blur: tilt18-720 -0.22 +0.43 / +0.15 +0.80, two-crossing -0.63 +0.06 / +0.08 +0.79,
 barrel +0.16 +0.19 / +0.62 +0.19, present-from-frame-0 +0.06 +0.02 / +0.74 +0.85, all covering (a
 blur spreads the outline: heights up by up to 0.8 cm). At 8.3 fps a walker
@@ -45,7 +48,8 @@ sys.path.insert(0, os.path.join(HERE, "..", "src"))
 
 import accuracy  # noqa: E402
 from stature import pipeline, synth  # noqa: E402
-from stature.calibration import MarkerSpec, calibrate_video  # noqa: E402
+from stature.calibration import Calibration, MarkerSpec, calibrate_video  # noqa: E402
+from stature.camera import Camera  # noqa: E402
 from stature.evaluation import score_result  # noqa: E402
 from stature.video import VideoSource  # noqa: E402
 
@@ -124,6 +128,17 @@ def _truth_of(truth: dict, step: int, scale: float) -> dict:
     return dict(truth, frames=frames, fps=truth.get("fps", 25.0) / step)
 
 
+def scaled_camera(camera: Camera, scale: float) -> Camera:
+    """``camera`` seeing the frames shrunk ``scale`` times (pixel centres: x' = (x + 0.5) s - 0.5)."""
+    K = camera.K.copy()
+    K[0, 0] *= scale
+    K[1, 1] *= scale
+    K[0, 2] = (K[0, 2] + 0.5) * scale - 0.5
+    K[1, 2] = (K[1, 2] + 0.5) * scale - 0.5
+    size = (round(camera.image_size[0] * scale), round(camera.image_size[1] * scale))
+    return Camera(size, K, camera.dist, camera.rvec, camera.tvec)
+
+
 def _size_kb(path: str) -> int:
     if os.path.isdir(path):
         return sum(os.path.getsize(os.path.join(path, n)) for n in os.listdir(path)) // 1024
@@ -143,12 +158,17 @@ def main(argv=None) -> int:
             calibrations[scale] = calibrate_video(path, MarkerSpec(0.236, 0.034))
         try:
             for how, path, fps, step, scale in degraded(media["people"], folder):
-                result = pipeline.measure_video(path, calibrations[scale], pipeline.MeasureOptions(method="metric"), fps=fps)
-                score = score_result(result, _truth_of(media["truth_data"]["people"], step, scale))
-                errors = " ".join("missed" if p.error_m is None else f"{100 * p.error_m:+.2f}" for p in score.people)
-                covered = sum(bool(p.covered) for p in score.people if p.error_m is not None)
-                print(f"{name:14s} {how:17s} {_size_kb(path):6d} KB  errors cm {errors}  covered {covered}/"
-                      f"{len(score.people)}  reported {len(result['people'])}", flush=True)
+                ways = [("", calibrations[scale])]
+                if scale != 1.0:  # and with the true camera: the calibration's part apart from the measuring's
+                    camera = scaled_camera(scenes[name].camera, scale)
+                    ways.append((", true camera", Calibration(camera.image_size, camera=camera)))
+                for also, calibration in ways:
+                    result = pipeline.measure_video(path, calibration, pipeline.MeasureOptions(method="metric"), fps=fps)
+                    score = score_result(result, _truth_of(media["truth_data"]["people"], step, scale))
+                    errors = " ".join("missed" if p.error_m is None else f"{100 * p.error_m:+.2f}" for p in score.people)
+                    covered = sum(bool(p.covered) for p in score.people if p.error_m is not None)
+                    print(f"{name:14s} {how + also:17s} {_size_kb(path):6d} KB  errors cm {errors}  covered {covered}/"
+                          f"{len(score.people)}  reported {len(result['people'])}", flush=True)
         finally:
             shutil.rmtree(folder, ignore_errors=True)
     return 0
