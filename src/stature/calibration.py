@@ -405,9 +405,9 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
     refined = [s for s in seen if s[3]]
     n_unrefined = len(seen) - len(refined)
     tiny = 0
-    if len(refined) >= MIN_MARKER_FRAMES:
+    if len(refined) >= max(MIN_MARKER_FRAMES, len(seen) // 2):
         seen = refined  # the detector's own corners sit ~0.3-1 px inside: keep them out
-    else:  # too few without them: only where the marker is big enough for their bias to be small
+    else:  # with them too, but only where the marker is big enough for their bias to be small
         from . import markers
 
         big = [ok or markers.height_px(np.asarray(c, float)) >= UNREFINED_MIN_PX for _, _, c, ok in seen]
