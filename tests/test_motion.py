@@ -206,6 +206,35 @@ def test_a_still_person_missed_in_some_samples_is_left_out_of_all():
     assert np.median(np.abs(clean - bg[10:30, 10:18])) < 10
 
 
+def test_a_still_person_in_a_noisy_video_is_left_out_of_all_samples_too():
+    """Sensor noise of sigma 9 over everything (the person too): a still person's box changes by
+    ~7 grey levels from sample to sample, over the fixed 6 that tells a still person. The limit
+    grows with the samples' noise (bootstrap.sample_noise), so they are still left out of every
+    sample; a walker's box, which shows them in one sample only, is still not taken for a still
+    person."""
+    from stature.bootstrap import STILL_MAX_CHANGE, sample_noise, still_boxes_everywhere
+
+    rng = np.random.default_rng(4)
+    bg = np.zeros((60, 80, 3), np.uint8)
+    bg[:, :40] = (60, 110, 170)
+    bg[:, 40:] = (140, 140, 140)
+    frames, boxes = [], []
+    for i in range(8):
+        f = bg.astype(float)
+        f[10:30, 10:18] = (30, 40, 200)  # still, found in samples 0, 3 and 6 only
+        x = 44 + 3 * i
+        f[30:50, x:x + 8] = (200, 200, 60)  # a walker, found in every sample
+        frames.append(np.clip(f + rng.normal(0, 9.0, f.shape), 0, 255).astype(np.uint8))
+        boxes.append(np.array([[8.0, 8, 20, 32], [x - 1, 29, x + 9, 51]])[[0, 1] if i % 3 == 0 else [1]])
+    assert 7.5 < sample_noise(frames) < 10.5
+    fixed = still_boxes_everywhere(frames, boxes, max_change=STILL_MAX_CHANGE)
+    assert [len(b) for b in fixed] == [len(b) for b in boxes]  # the fixed limit: not found still
+    out = still_boxes_everywhere(frames, boxes)
+    assert all(len(b) == 2 for b in out)  # the still box in every sample, the walker's own only
+    assert all(np.allclose(b[-1 if i % 3 else 0], [8, 8, 20, 32]) for i, b in enumerate(out))
+    assert all(sum(np.allclose(x, [43 + 3 * i, 29, 53 + 3 * i, 51]) for x in b) == 1 for i, b in enumerate(out))
+
+
 def test_a_still_person_passed_in_front_of_in_one_sample_is_still_left_out_of_all():
     """Someone passing in front of a still person in one sample (here one the detector missed them
     in) changes their box's pixels there: they are still a person who never moves, left out of

@@ -46,11 +46,35 @@ STILL_PASSERS = 0.2  # the share of the background's samples in which someone ma
 EMPTY_CHANGE = 2.0
 
 
-def still_boxes_everywhere(frames, boxes, max_change: float = 6.0, passers: float = STILL_PASSERS) -> list[np.ndarray]:
+STILL_MAX_CHANGE = 6.0  # grey levels: a still person's box changes less than this between samples ...
+NOISE_CHANGE_FACTOR = 4.0  # ... or than this many times the samples' noise (sample_noise), if more
+
+
+def sample_noise(frames) -> float:
+    """The pixel noise of the samples (1-sigma, grey levels): between each two in a row, the
+    robust spread of their difference once the second is scaled to the first's brightness (light
+    that fades is no noise; people who move are few of the pixels), over the square root of 2;
+    the median over the pairs. Rendered and real videos here: 0.4-1.2; with sensor noise of
+    sigma 4-6 added: 2.9-4.2."""
+    if len(frames) < 2:
+        return 0.0
+    small = [np.asarray(f[::2, ::2], np.float32) for f in frames]
+    spread = []
+    for a, b in zip(small, small[1:]):
+        d = (b - np.median(b) / max(float(np.median(a)), 1.0) * a).ravel()
+        spread.append(1.4826 * float(np.median(np.abs(d - np.median(d)))) / np.sqrt(2))
+    return float(np.median(spread))
+
+
+def still_boxes_everywhere(frames, boxes, max_change: float | None = None,
+                           passers: float = STILL_PASSERS) -> list[np.ndarray]:
     """Each sample's boxes plus those of the other samples whose pixels do not change (a person who
     does not move, missed by the detector in some samples, must still be left out of every
     sample they stand in: else the median keeps them in the background). ``max_change``: mean
-    absolute difference (grey levels) of a box's pixels from their median over the samples. In up
+    absolute difference (grey levels) of a box's pixels from their median over the samples
+    (default STILL_MAX_CHANGE, or NOISE_CHANGE_FACTOR times :func:`sample_noise` where that is
+    more: with sensor noise of sigma 5 added a woman standing from the first frame to the last
+    changed by more than 6 in every sample, stayed in the background and was never measured). In up
     to ``passers`` of the samples they may differ more, but not in the box's own sample (a walker's
     box shows them only there): someone passing in front (the CCTV stand-in's still man, boxed in
     8 of 15 samples and passed in one, stayed in the background and was never measured), or the
@@ -62,6 +86,8 @@ def still_boxes_everywhere(frames, boxes, max_change: float = 6.0, passers: floa
     boxes = [np.asarray(b, float).reshape(-1, 4) for b in boxes]
     if len(frames) < 2 or not any(len(b) for b in boxes):
         return boxes
+    if max_change is None:
+        max_change = max(STILL_MAX_CHANGE, NOISE_CHANGE_FACTOR * sample_noise(frames))
     h, w = frames[0].shape[:2]
     still, shown = [], []  # still boxes; per still box, the samples from the first to the last that show the person
     for k, b in ((k, b) for k, sample in enumerate(boxes) for b in sample):
