@@ -52,7 +52,7 @@ NOISE_CHANGE_FACTOR = 4.0  # ... or than this many times the samples' noise (sam
 
 def sample_noise(frames) -> float:
     """The pixel noise of the samples (1-sigma, grey levels): between each two in a row, the
-    robust spread of their difference once the second is scaled to the first's brightness (light
+    robust spread of their difference once the first is scaled to the second's brightness (light
     that fades is no noise; people who move are few of the pixels), over the square root of 2;
     the median over the pairs. Rendered and real videos here: 0.4-1.2; with sensor noise of
     sigma 4-6 added: 2.9-4.2."""
