@@ -4,6 +4,7 @@ and CSV contracts, refused inputs; the per-frame height geometry (heights.py).""
 import csv
 import json
 import os
+import stat
 
 import numpy as np
 import pytest
@@ -143,6 +144,11 @@ def test_cli_measure_writes_result_csv_and_table(scene_media, tmp_path, capsys):
     assert result["method"] == "metric" and len(result["people"]) == 2
     assert frames.exists()
     assert "95% interval" in capsys.readouterr().out
+    # written atomically, yet readable as any file created there (not mkstemp's private 0600)
+    umask = os.umask(0o022)
+    os.umask(umask)
+    for written in (cal, out, frames):
+        assert stat.S_IMODE(os.stat(written).st_mode) == 0o666 & ~umask, written
 
 
 @pytest.mark.slow

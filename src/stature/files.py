@@ -7,10 +7,32 @@ import os
 import tempfile
 
 
-def write_text_atomic(path: str, text: str) -> None:
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _umask()  # read once: os.umask can only be read by setting it
+
+
+def temporary_beside(path: str, suffix: str = ".tmp") -> tuple[int, str]:
+    """A new temporary file (descriptor, path) in the folder of ``path`` (made if missing), to be
+    moved onto ``path`` when complete. Its permissions are those of a file created there plainly
+    (0666 less the umask, e.g. 0644), not mkstemp's private 0600: a RESULT.json that other
+    analysts on the machine could not read would be a surprise."""
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".stature-", suffix=".tmp", dir=folder)
+    fd, tmp = tempfile.mkstemp(prefix=".stature-", suffix=suffix, dir=folder)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)
+    except OSError:  # a file system without permissions (some network shares): leave them
+        pass
+    return fd, tmp
+
+
+def write_text_atomic(path: str, text: str) -> None:
+    fd, tmp = temporary_beside(path)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)

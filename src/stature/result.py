@@ -38,11 +38,12 @@ from __future__ import annotations
 import copy
 import csv
 import os
-import tempfile
 from array import array
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .files import temporary_beside
 
 CSV_COLUMNS = ("frame", "id", "x0", "y0", "x1", "y1", "head_x", "head_y", "sole_x", "sole_y", "height_m", "used", "reason")
 REASONS = ("cut by edge", "out of calibrated range", "occluded", "not upright", "implausible")
@@ -283,9 +284,7 @@ class _AtomicCSV:
 
     def __init__(self, path: str):
         self.path = path
-        folder = os.path.dirname(os.path.abspath(path))
-        os.makedirs(folder, exist_ok=True)
-        fd, self.tmp = tempfile.mkstemp(prefix=".stature-", suffix=".csv.tmp", dir=folder)
+        fd, self.tmp = temporary_beside(path, ".csv.tmp")
         self.file = os.fdopen(fd, "w", newline="", encoding="utf-8")
         self.writer = csv.writer(self.file)
         self.writer.writerow(CSV_COLUMNS)
@@ -371,9 +370,7 @@ class Annotator:
         from .synth import VideoWriter
 
         self.path = path
-        folder = os.path.dirname(os.path.abspath(path))
-        os.makedirs(folder, exist_ok=True)
-        fd, self.tmp = tempfile.mkstemp(prefix=".stature-", suffix=os.path.splitext(path)[1] or ".mp4", dir=folder)
+        fd, self.tmp = temporary_beside(path, os.path.splitext(path)[1] or ".mp4")
         os.close(fd)
         self.writer = VideoWriter(self.tmp, tuple(size), fps)
 
