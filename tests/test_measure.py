@@ -221,6 +221,28 @@ def test_video_of_another_size_is_refused_without_output(tmp_path, capsys):
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".stature-")]
 
 
+def test_an_output_that_would_replace_an_input_is_refused_before_any_work(tmp_path, capsys):
+    video = tmp_path / "v.mp4"
+    _tiny_video(video, size=(640, 480))
+    cal = tmp_path / "CAL.json"
+    Calibration((640, 480), camera=Camera.from_pose((640, 480), 600, 2.0, 8.0)).save(str(cal))
+    kept = {p: p.read_bytes() for p in (video, cal)}
+    (tmp_path / "out").mkdir()
+    cases = [(["-o", str(video)], "is the video"),
+             (["-o", str(tmp_path / "r.json"), "--csv", str(tmp_path / "." / "v.mp4")], "is the video"),
+             (["-o", str(cal)], "is the calibration"),
+             (["-o", str(tmp_path / "r.json"), "--annotated", str(tmp_path / "r.json")], "the same file"),
+             (["-o", str(tmp_path / "out")], "is a folder")]
+    for flags, message in cases:
+        assert main(["measure", str(video), "-c", str(cal), "-q", *flags]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, (flags, err)
+    assert main(["calibrate", "--camera", str(cal), "-o", str(cal)]) == 2
+    assert "replace it" in capsys.readouterr().err
+    assert {p: p.read_bytes() for p in kept} == kept
+    assert not (tmp_path / "r.json").exists()
+
+
 def test_missing_inputs_and_wrong_method_are_user_errors(tmp_path, capsys):
     cal = tmp_path / "CAL.json"
     Calibration((640, 480), camera=Camera.from_pose((640, 480), 600, 2.0, 8.0)).save(str(cal))

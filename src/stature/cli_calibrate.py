@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from .calibration import Calibration, MarkerSpec, calibrate_video, camera_calibration, parse_intrinsics, read_json_file
 from .errors import UserError
+from .files import check_outputs
 
 
 def load_camera_file(path: str, expect_size=None) -> Calibration:
@@ -65,6 +66,8 @@ def calibration_from_args(args) -> Calibration:
 
 
 def cmd_calibrate(args) -> int:
+    check_outputs({"--output": args.output}, {"the marker video": args.video, "the camera file": args.camera,
+                                              "the intrinsics file": args.intrinsics, "the walkers file": args.walkers})
     cal = calibration_from_args(args)
     cal.save(args.output)
     print(summary(cal, args.output))

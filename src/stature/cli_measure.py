@@ -7,12 +7,14 @@ from dataclasses import replace
 
 from .calibration import load_calibration
 from .errors import UserError
-from .files import write_json_atomic
+from .files import check_outputs, write_json_atomic
 from .pipeline import MeasureOptions, measure_video, paper_like
 from .result import format_table
 
 
 def cmd_measure(args) -> int:
+    check_outputs({"--output": args.output, "--csv": args.csv, "--annotated": args.annotated},
+                  {"the video": args.video, "the calibration": args.calibration})
     calibration = load_calibration(args.calibration)
     every = getattr(args, "detector_every", None)
     paper = getattr(args, "paper", False)

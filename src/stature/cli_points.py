@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from .calibration import load_calibration
 from .errors import UserError
-from .files import write_json_atomic
+from .files import check_outputs, write_json_atomic
 from .points import measure_points, read_points_csv
 
 
 def cmd_measure_points(args) -> int:
+    check_outputs({"--output": args.output}, {"the points file": args.points, "the calibration": args.calibration})
     calibration = load_calibration(args.calibration)
     if calibration.camera is None:
         raise UserError(f"calibration {args.calibration} has no metric camera; measure-points needs one "

@@ -31,6 +31,32 @@ def temporary_beside(path: str, suffix: str = ".tmp") -> tuple[int, str]:
     return fd, tmp
 
 
+def check_outputs(outputs: dict, inputs: dict) -> None:
+    """Refuse, before any work, an output that would replace one of the user's inputs or another
+    output, or that names a folder: ``outputs`` and ``inputs`` map a flag or a name (as the user
+    knows it: ``--output``, ``the video``) to a path or None. A :class:`UserError` in one line."""
+    from .errors import UserError
+
+    given = {flag: path for flag, path in outputs.items() if path}
+    for flag, path in given.items():
+        if os.path.isdir(path):
+            raise UserError(f"{flag} {path} is a folder: give the file to write")
+        for name, source in inputs.items():
+            if source and _same_file(path, source):
+                raise UserError(f"{flag} {path} is {name}: writing there would replace it; give another file name")
+    flags = list(given)
+    for i, a in enumerate(flags):
+        for b in flags[i + 1:]:
+            if _same_file(given[a], given[b]):
+                raise UserError(f"{a} and {b} are the same file ({given[a]}): give each its own")
+
+
+def _same_file(a: str, b: str) -> bool:
+    if os.path.exists(a) and os.path.exists(b):
+        return os.path.samefile(a, b)
+    return os.path.realpath(os.path.abspath(a)) == os.path.realpath(os.path.abspath(b))
+
+
 def write_text_atomic(path: str, text: str) -> None:
     fd, tmp = temporary_beside(path)
     try:
