@@ -232,7 +232,9 @@ def test_an_output_that_would_replace_an_input_is_refused_before_any_work(tmp_pa
              (["-o", str(tmp_path / "r.json"), "--csv", str(tmp_path / "." / "v.mp4")], "is the video"),
              (["-o", str(cal)], "is the calibration"),
              (["-o", str(tmp_path / "r.json"), "--annotated", str(tmp_path / "r.json")], "the same file"),
-             (["-o", str(tmp_path / "out")], "is a folder")]
+             (["-o", str(tmp_path / "out")], "is a folder"),
+             (["-o", str(tmp_path / "CAL.json" / "r.json")], "is a file, not a folder"),
+             (["-o", str(tmp_path / "r.json"), "--annotated", str(tmp_path / "a.gif")], "cannot hold")]
     for flags, message in cases:
         assert main(["measure", str(video), "-c", str(cal), "-q", *flags]) == 2
         err = capsys.readouterr().err

@@ -9,12 +9,14 @@ from .calibration import load_calibration
 from .errors import UserError
 from .files import check_outputs, write_json_atomic
 from .pipeline import MeasureOptions, measure_video, paper_like
-from .result import format_table
+from .result import check_annotated_path, format_table
 
 
 def cmd_measure(args) -> int:
     check_outputs({"--output": args.output, "--csv": args.csv, "--annotated": args.annotated},
                   {"the video": args.video, "the calibration": args.calibration})
+    if args.annotated:
+        check_annotated_path(args.annotated)
     calibration = load_calibration(args.calibration)
     every = getattr(args, "detector_every", None)
     paper = getattr(args, "paper", False)

@@ -41,6 +41,17 @@ def check_outputs(outputs: dict, inputs: dict) -> None:
     for flag, path in given.items():
         if os.path.isdir(path):
             raise UserError(f"{flag} {path} is a folder: give the file to write")
+        above = os.path.dirname(os.path.abspath(path))
+        while not os.path.exists(above) and os.path.dirname(above) != above:
+            above = os.path.dirname(above)
+        if not os.path.isdir(above):
+            raise UserError(f"{flag} {path}: {above} is a file, not a folder")
+        try:  # found now, not after an hour of video
+            fd, tmp = temporary_beside(path)
+            os.close(fd)
+            os.unlink(tmp)
+        except OSError as err:
+            raise UserError(f"{flag} {path}: cannot write there ({err.strerror or err})") from None
         for name, source in inputs.items():
             if source and _same_file(path, source):
                 raise UserError(f"{flag} {path} is {name}: writing there would replace it; give another file name")

@@ -363,12 +363,27 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
+ANNOTATED_EXTENSIONS = (".mp4", ".m4v", ".mkv", ".mov", ".avi", ".ts")  # containers that take H.264 (not .webm, .gif)
+
+
+def check_annotated_path(path: str) -> None:
+    """A :class:`UserError` in one line when the annotated video cannot be written as ``path``
+    names it (no extension: MP4)."""
+    ext = os.path.splitext(path)[1].lower()
+    if ext and ext not in ANNOTATED_EXTENSIONS:
+        from .errors import UserError
+
+        raise UserError(f"annotated video {path}: it is H.264, which {ext} files cannot hold; "
+                        f"name it {', '.join(ANNOTATED_EXTENSIONS[:-1])} or {ANNOTATED_EXTENSIONS[-1]}")
+
+
 class Annotator:
     """The video with each person's box, id and per-frame height drawn on it (H.264)."""
 
     def __init__(self, path: str, size, fps: float):
         from .synth import VideoWriter
 
+        check_annotated_path(path)
         self.path = path
         fd, self.tmp = temporary_beside(path, os.path.splitext(path)[1] or ".mp4")
         os.close(fd)
