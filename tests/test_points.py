@@ -42,6 +42,20 @@ def test_true_camera_gives_standing_heights_and_honest_intervals():
     assert set(point) >= {"person", "frame", "height_m", "standing_height_m", "sigma_m", "ground_xy_m", "outlier"}
 
 
+def test_a_height_no_person_has_is_measured_but_warned_of():
+    cal = Calibration(image_size=SIZE, camera=TRUTH)
+    foot = TRUTH.project(np.array([[0.3, 12.0, 0.0]]))[0]
+    for top_m, word in ((2.9, "taller"), (0.3, "shorter")):
+        head = TRUTH.project(np.array([[0.3, 12.0, top_m]]))[0]
+        rows = [{"person": "p", "frame": str(k), "head_x": str(head[0]), "head_y": str(head[1]),
+                 "foot_x": str(foot[0]), "foot_y": str(foot[1]), "walking": "0"} for k in range(3)]
+        result = measure_points(rows, cal)
+        assert result["people"][0]["height_m"] == pytest.approx(top_m, abs=0.01)
+        assert sum(f"reads {top_m:.2f} m, {word} than people are" in w for w in result["warnings"]) == 1
+    rows[0]["head_y"] = str(TRUTH.project(np.array([[0.3, 12.0, 1.8]]))[0][1])
+    assert not any("than people are" in w for w in measure_points(rows[:1], cal)["warnings"])
+
+
 def test_standing_rows_get_no_gait_correction():
     rng = np.random.default_rng(2)
     w = simulate_walk(TRUTH, 1.75, 12, rng, gait_amplitude_m=None)

@@ -29,6 +29,8 @@ from scipy import stats
 from .camera import Camera
 from .errors import UserError
 
+PEOPLE_M = (0.5, 2.5)  # a person's height outside this is a mistake in the points or the calibration, not a person
+
 POINT_COLUMNS = ("frame", "head_x", "head_y", "foot_x", "foot_y")
 DEFAULT_MARK_NOISE_PX = 1.5  # 1-sigma of a hand mark, per axis, when the calibration says nothing
 _TRUE = {"1", "true", "yes", "y", "walking"}
@@ -335,6 +337,10 @@ def measure_points(rows, calibration, refine: bool = True) -> dict:
         outlier = np.abs(z) > 3.5 * max(disp, 1.0)
         if n == 1:
             warnings.append(f"person {pid!r}: one pair only, the interval rests on the noise model alone")
+        if not PEOPLE_M[0] <= mu <= PEOPLE_M[1]:
+            warnings.append(f"person {pid!r} reads {mu:.2f} m, {'taller' if mu > PEOPLE_M[1] else 'shorter'} than "
+                            "people are: check that each pair is one person's head top and sole in the same frame, "
+                            "and that the calibration is this camera's")
         if lo_r is not None and (dist[m].min() < 0.8 * lo_r or dist[m].max() > 1.25 * hi_r):
             warnings.append(f"person {pid!r} is at {dist[m].min():.1f}-{dist[m].max():.1f} m from the camera, "
                             f"outside the calibration's {lo_r:.1f}-{hi_r:.1f} m: extrapolated")
