@@ -1,5 +1,7 @@
 """The geometry core: single-view metrology must be exact for any tilt, roll, distortion and place."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -73,3 +75,23 @@ def test_dict_round_trip_and_refusals():
     under = Camera.from_pose((640, 480), 600, -1.0, 0).to_dict()
     with pytest.raises(ValueError, match="above the ground"):
         camera_from_dict(under)
+    for size, words in (([float("inf"), 480], "two positive integers"), ([1e30, 480], "no video's"),
+                        ([True, 480], "two positive integers"), ("640x480", "two positive integers")):
+        with pytest.raises(ValueError, match=words):
+            camera_from_dict({**d, "image_size": size})
+    for extras in (5, [1, 2], "abc"):
+        with pytest.raises(ValueError, match="extras must be a JSON object"):
+            camera_from_dict({**d, "extras": extras})
+
+
+def test_a_camera_file_nested_too_deep_or_with_a_byte_order_mark(tmp_path):
+    from stature.calibration import load_calibration
+    from stature.errors import UserError
+
+    cam = Camera.from_pose((640, 480), 600, 2.5, 12).to_dict()
+    path = tmp_path / "CAMERA.json"
+    path.write_bytes(b"\xef\xbb\xbf" + json.dumps(cam).encode())  # as some Windows editors save it
+    assert load_calibration(str(path)).camera.image_size == (640, 480)
+    path.write_text("[" * 60000)
+    with pytest.raises(UserError, match="nests too deep"):
+        load_calibration(str(path))

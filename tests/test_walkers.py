@@ -185,6 +185,8 @@ def test_pairs_on_one_spot_cannot_fix_the_camera():
     ({"height_m": "175"}, "height_m must be"),
     ({"head_y": 900}, "outside the 1280x720 image"),
     ({"frame": "1.5"}, "whole number"),
+    ({"frame": "-7"}, "whole number from 0"),
+    ({"person": ["a", "b"]}, "person must be a name or a number"),
     ({"walking": "maybe"}, "walking must be 1 or 0"),
 ])
 def test_bad_values_are_refused(bad, message):

@@ -34,14 +34,16 @@ def test_display_name_is_never_a_path():
     assert display_name("../../escape.mp4") == "escape.mp4"
     assert display_name("..\\..\\evil\x00.mp4") == "evil.mp4"
     assert display_name("") == "video"
-    assert len(display_name("a" * 500 + ".mp4")) <= 120
+    long = display_name("a" * 500 + ".mp4")
+    assert len(long) == 120 and long.endswith("....mp4")
 
 
-def test_motion_toggle_values():
+def test_motion_toggle_values_any_case():
     assert motion({}) == "mog2"
     assert motion({"motion": "off"}) == "none"
     assert motion({"motion": "true"}) == "mog2"
-    assert motion({"motion": "knn"}) == "knn"
+    assert motion({"motion": "knn"}) == motion({"motion": "KNN"}) == "knn"
+    assert motion({"motion": "Off"}) == "none"
     with pytest.raises(FormError):
         motion({"motion": "sometimes"})
 
@@ -128,6 +130,12 @@ def test_oversized_upload_gets_413_with_json(server):
                                {"video": ("big.mp4", b"\x00\x00\x00\x20ftypisom" + b"\0" * (1_300_000))})
     assert status == 413
     assert "limit of 1 MB" in body["error"]
+    # just over the limit, within the request's allowance for the form around it: still 413, nothing kept
+    before = files_under(server.data_dir)
+    status, body = server.post("/api/calibrations", {"marker_size": "0.236", "marker_margin": "0.034"},
+                               {"video": ("big.mp4", b"\x00\x00\x00\x20ftypisom" + b"\0" * (2 ** 20 + 30_000))})
+    assert status == 413 and "limit of 1 MB" in body["error"], body
+    assert {p for p in files_under(server.data_dir) - before if "input." in p} == set()
     _still_up(server)
 
 
@@ -193,7 +201,13 @@ def test_a_known_camera_is_a_calibration_of_its_own(server, tiny_video):
     for data, code, words in ((json.dumps(dict(camera, K=[[1, 0, 0]])).encode(), 400, "K must be 3x3"),
                               (b"not json at all", 415, "is not JSON"),
                               (json.dumps(dict(camera, tvec=[1000 * v for v in camera["tvec"]])).encode(), 400,
-                               "millimetres")):
+                               "millimetres"),
+                              (b"[" * 60000, 415, "is not JSON"),  # nested too deep for the parser
+                              (json.dumps(dict(camera, extras=5)).encode(), 400, "extras must be a JSON object"),
+                              (json.dumps(dict(camera, image_size=[1e30, 64])).encode(), 400, "no video's"),
+                              (json.dumps(dict(camera, image_size=[True, 64])).encode(), 400, "two positive integers"),
+                              (json.dumps(dict(camera, image_size=[96, 64])).replace("96", "1e400", 1).encode(), 400,
+                               "two positive integers")):
         status, bad = server.post("/api/calibrations", {}, {"camera": ("CAMERA.json", data)})
         assert status == code and words in bad["error"] and "\n" not in bad["error"], bad
     _still_up(server)
@@ -240,6 +254,10 @@ def test_unknown_ids_and_paths_are_json_404(server):
         status, body = server.get(path)
         assert status == 404, path
         assert isinstance(body, dict) and body["error"]
+    status, body = server.get("/api/calibrations?status=bogus")
+    assert status == 400 and "status must be one of" in body["error"]
+    status, listed = server.get("/api/calibrations?status=failed")
+    assert status == 200 and isinstance(listed["calibrations"], list)
 
 
 def test_openapi_documents_the_endpoints(server):
@@ -372,6 +390,11 @@ def test_hand_marked_points_on_a_measurement(slow_server, web_media, measurement
     job_id = measurement["id"]
     status, jpeg = slow_server.get(f"/api/measurements/{job_id}/video-frames/10.jpg")
     assert status == 200 and jpeg[:3] == b"\xff\xd8\xff"
+    for frame in ("9223372036854775807", "9" * 400):  # past the end: a seek there landed on frame 0
+        status, body = slow_server.get(f"/api/measurements/{job_id}/video-frames/{frame}.jpg")
+        assert status == 404, (frame, body)
+    status, body = slow_server.get(f"/api/measurements/{job_id}/cancel")
+    assert status == 405 and "POST" in body["error"]
     frames = web_media["people_truth"]["frames"]
     pairs = [{"person": "p", "frame": f, "head_x": row["head_top_px"][0], "head_y": row["head_top_px"][1],
               "foot_x": row["sole_px"][0], "foot_y": row["sole_px"][1], "walking": row["walking"]}

@@ -178,7 +178,7 @@ class Calibration:
 def read_json_file(path: str, what: str):
     """Parsed JSON of a user's file; every problem is a one-line :class:`UserError` naming ``what``."""
     try:
-        with open(path, encoding="utf-8") as f:
+        with open(path, encoding="utf-8-sig") as f:
             return json.load(f)
     except FileNotFoundError:
         raise UserError(f"{what} file not found: {path}") from None
@@ -188,6 +188,8 @@ def read_json_file(path: str, what: str):
         raise UserError(f"{what} file is not JSON text: {path}") from None
     except json.JSONDecodeError as err:
         raise UserError(f"{what} file is not valid JSON (truncated?): {path}: {err.msg} at line {err.lineno}") from None
+    except RecursionError:
+        raise UserError(f"{what} file is not a {what} file: its JSON nests too deep: {path}") from None
 
 
 CAMERA_KEYS = ("image_size", "K", "rvec", "tvec")  # a CAMERA.json (OpenCV's terms) has these, and no schema
@@ -358,11 +360,11 @@ def _no_marker_error(video_path: str, marker: MarkerSpec, n_read: int, samples, 
     msg = f"no ArUco marker of {what} found in {n_read} frames of {video_path}"
     if other_ids:
         return UserError(f"{msg}; it shows {marker.dictionary} id(s) {', '.join(map(str, other_ids))} "
-                         "(pick one with --marker-id)")
+                         "(pick one as the marker id: --marker-id)")
     found = markers.scan_dictionaries(samples, [n for n in markers.COMMON_DICTIONARIES if n != marker.dictionary])
     if found:
         hits = "; ".join(f"{name} (ids {', '.join(map(str, ids))})" for name, ids in found.items())
-        return UserError(f"{msg}; markers of other dictionaries are visible: {hits} (use --dictionary)")
+        return UserError(f"{msg}; markers of other dictionaries are visible: {hits} (give that dictionary: --dictionary)")
     return UserError(f"{msg}, nor of the common dictionaries ({', '.join(markers.COMMON_DICTIONARIES)})")
 
 

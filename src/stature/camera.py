@@ -225,6 +225,12 @@ def camera_from_dict(d: dict, expect_size: tuple[int, int] | None = None) -> Cam
     for key in ("image_size", "K", "rvec", "tvec"):
         if key not in d:
             raise ValueError(f"camera is missing '{key}'")
+    if not isinstance(d["image_size"], (list, tuple)) or any(isinstance(v, bool) or not isinstance(v, (int, float))
+                                                              for v in d["image_size"]):
+        raise ValueError("camera image_size must be [width, height], two positive integers")
+    extras = d.get("extras", {})
+    if not isinstance(extras, dict):
+        raise ValueError("camera extras must be a JSON object (or left out)")
     try:
         size = np.asarray(d["image_size"], dtype=float)
         K = np.asarray(d["K"], dtype=float)
@@ -233,8 +239,10 @@ def camera_from_dict(d: dict, expect_size: tuple[int, int] | None = None) -> Cam
         tvec = np.asarray(d["tvec"], dtype=float).ravel()
     except (TypeError, ValueError):
         raise ValueError("camera values must be numbers (image_size, K, dist, rvec, tvec)") from None
-    if size.shape != (2,) or np.any(size <= 0) or np.any(size != np.round(size)):
+    if size.shape != (2,) or not np.all(np.isfinite(size)) or np.any(size <= 0) or np.any(size != np.round(size)):
         raise ValueError("camera image_size must be [width, height], two positive integers")
+    if np.any(size > MAX_IMAGE_SIDE_PX):
+        raise ValueError(f"camera image_size {size[0]:.0f}x{size[1]:.0f}: a side over {MAX_IMAGE_SIDE_PX} pixels is no video's")
     if K.shape != (3, 3):
         raise ValueError(f"camera K must be 3x3, got shape {list(K.shape)}")
     if dist.size not in (4, 5, 8, 12, 14):
@@ -259,7 +267,7 @@ def camera_from_dict(d: dict, expect_size: tuple[int, int] | None = None) -> Cam
     w, h = int(size[0]), int(size[1])
     if expect_size is not None and (w, h) != tuple(expect_size):
         raise ValueError(f"camera image_size {w}x{h} differs from the video's {expect_size[0]}x{expect_size[1]}")
-    cam = Camera((w, h), K, dist[:5], rvec, tvec, extras=dict(d.get("extras", {})))
+    cam = Camera((w, h), K, dist[:5], rvec, tvec, extras=dict(extras))
     if cam.height_m <= 0:
         raise ValueError(f"camera is {cam.height_m:.3f} m above the ground: it must be above it (Z up, ground Z = 0)")
     if cam.height_m > MAX_CAMERA_HEIGHT_M:
@@ -267,6 +275,8 @@ def camera_from_dict(d: dict, expect_size: tuple[int, int] | None = None) -> Cam
                          "(tvec in millimetres? divide it by 1000)")
     return cam
 
+
+MAX_IMAGE_SIDE_PX = 65536  # wider or taller: not a video's frame (a typo, or a number gone wrong)
 
 # Higher than this, a camera sees no person as more than a few pixels: the world's units are not
 # metres (a calibration in millimetres, as Tsai's tools write it, puts a CCTV camera 7000 "m" up)

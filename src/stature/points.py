@@ -156,8 +156,8 @@ def points_from_rows(rows, need_height: bool, image_size: tuple[int, int] | None
             return value
 
         f_value = number("frame")
-        if f_value != round(f_value):
-            raise UserError(f"{at}: frame must be a whole number, got {get['frame']!r}")
+        if f_value != round(f_value) or f_value < 0:
+            raise UserError(f"{at}: frame must be a whole number from 0, got {get['frame']!r}")
         frame.append(int(round(f_value)))
         hx, hy, fx, fy = (number(c) for c in ("head_x", "head_y", "foot_x", "foot_y"))
         if image_size is not None:
@@ -175,6 +175,8 @@ def points_from_rows(rows, need_height: bool, image_size: tuple[int, int] | None
                 raise UserError(f"{at}: height_m must be a person's height in metres (0.4-2.6), got {height:g}")
             heights.append(height)
         pid = get.get("person")
+        if isinstance(pid, (list, dict, bool)):
+            raise UserError(f"{at}: person must be a name or a number, got {pid!r}"[:200])
         if pid is None or str(pid).strip() == "":
             if not need_height:
                 raise UserError(f"{at}: no value for person")

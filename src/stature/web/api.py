@@ -11,7 +11,7 @@ from .charts import calibration_chart
 from .forms import FormError
 from .openapi import openapi_schema
 from .service import DOWNLOADS, Service
-from .store import KINDS
+from .store import KINDS, STATUSES
 
 api = Blueprint("api", __name__, url_prefix="/api")
 
@@ -80,6 +80,8 @@ def _created(kind: str, job_id: str):
 def list_jobs(plural: str):
     kind = _kind(plural)
     status = request.args.get("status") or None
+    if status is not None and status not in STATUSES:
+        return error(400, f"status must be one of {', '.join(STATUSES)}; got {status[:40]!r}")
     try:
         limit = max(1, min(1000, int(request.args.get("limit", 200))))
     except ValueError:
@@ -160,6 +162,8 @@ def post_points(job_id: str):
 def download(plural: str, job_id: str, name: str):
     kind = _kind(plural)
     job = _job_or_404(kind, job_id)
+    if name == "cancel":
+        return error(405, f"cancel a {kind} with POST /api/{plural}/{job_id}/cancel")
     if name not in DOWNLOADS[kind]:
         return error(404, f"no download {name[:40]!r} (there are: {', '.join(DOWNLOADS[kind])})")
     path = service().file(job["id"], name) if job["status"] == "done" else None

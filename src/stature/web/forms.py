@@ -90,7 +90,9 @@ def motion(form) -> str:
         return "mog2"
     if text in _FALSE:
         return "none"
-    return choice(form, "motion", MOTION_METHODS)
+    if text not in MOTION_METHODS:
+        raise FormError(f"motion must be on, off or one of {', '.join(MOTION_METHODS)}; got {text[:40]!r}")
+    return text
 
 
 def aruco_dictionary(form) -> str:
@@ -160,17 +162,22 @@ def sniff_container(head: bytes) -> str | None:
 
 
 def display_name(filename: str | None) -> str:
-    """The client's file name, for showing only: last path part, printable, at most 120 characters."""
+    """The client's file name, for showing only: last path part, printable, at most 120 characters
+    (a longer one keeps its extension: "a-very-long...name.mp4")."""
     name = str(filename or "").replace("\\", "/").rsplit("/", 1)[-1]
     name = "".join(ch for ch in name if unicodedata.category(ch)[0] != "C").strip()
-    return name[:120] or "video"
+    if len(name) > 120:
+        stem, ext = os.path.splitext(name)
+        ext = ext if len(ext) <= 10 else ""
+        name = stem[:117 - len(ext)] + "..." + ext
+    return name or "video"
 
 
-def save_video(upload, folder: str, field: str = "video") -> tuple[str, str]:
+def save_video(upload, folder: str, field: str = "video", max_bytes: int | None = None) -> tuple[str, str]:
     """Store an uploaded video in ``folder`` as ``input.<ext>`` after checking its content.
 
     Returns ``(path, display_name)``. Raises :class:`FormError` (and leaves nothing behind) when
-    there is no file, it is empty, or it is not a video OpenCV can read frames from.
+    there is no file, it is empty, over ``max_bytes`` (413), or not a video OpenCV can read frames from.
     """
     if upload is None or not getattr(upload, "filename", None):
         raise FormError(f"no {field} file in the upload (send it as multipart field {field!r})")
@@ -185,6 +192,9 @@ def save_video(upload, folder: str, field: str = "video") -> tuple[str, str]:
     os.makedirs(folder, exist_ok=True)
     path = os.path.join(folder, f"input.{ext}")
     upload.save(path)
+    if max_bytes is not None and os.path.getsize(path) > max_bytes:
+        os.unlink(path)
+        raise FormError(f"the uploaded file {shown!r} is over the server's limit of {max_bytes / 2 ** 20:g} MB", status=413)
     try:
         check_video(path, shown)
     except FormError:
@@ -213,8 +223,8 @@ def save_camera_file(upload, folder: str, field: str = "camera") -> tuple[str, s
     if len(data) > MAX_CAMERA_BYTES:
         raise FormError(f"the camera file {shown!r} is over {MAX_CAMERA_BYTES // 1024} KB: not a CAMERA.json")
     try:
-        camera = json.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError):
+        camera = json.loads(data.decode("utf-8-sig"))  # (a byte-order mark, as some Windows editors write, is no problem)
+    except (UnicodeDecodeError, ValueError, RecursionError):
         raise FormError(f"the camera file {shown!r} is not JSON (a CAMERA.json: image_size, K, dist, rvec, tvec)",
                         status=415) from None
     try:

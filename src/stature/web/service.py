@@ -16,6 +16,7 @@ from .work import ANNOTATED_FILE, CALIBRATION_FILE, CSV_FILE, FRAMES_DIR, RESULT
 POINTS_FILE = "points.json"
 POINT_KEYS = ("person", "frame", "head_x", "head_y", "foot_x", "foot_y", "walking")
 MAX_POINTS = 5000
+MAX_FRAME = 10 ** 8  # frame numbers from here on are no video's (a seek to one may wrap to frame 0)
 
 
 @dataclass
@@ -45,11 +46,14 @@ class Service:
         params = forms.measurement_params(form, calibration["result"])
         return self._submit("measurement", params, files.get("video"), calibration_id=calibration_id)
 
-    def _submit(self, kind: str, params: dict, upload, calibration_id: str | None = None, save=forms.save_video) -> str:
+    def _submit(self, kind: str, params: dict, upload, calibration_id: str | None = None, save=None) -> str:
         job_id = new_job_id()
         folder = self.store.job_dir(job_id)
         try:
-            _, shown = save(upload, folder)
+            if save is None:
+                _, shown = forms.save_video(upload, folder, max_bytes=self.max_upload_bytes)
+            else:
+                _, shown = save(upload, folder)
             self.store.add(job_id, kind, params, upload_name=shown, calibration_id=calibration_id)
         except BaseException:
             shutil.rmtree(folder, ignore_errors=True)
@@ -99,6 +103,9 @@ class Service:
 
         cap = cv2.VideoCapture(input_path(self.store.job_dir(job["id"])))
         try:
+            count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+            if frame < 0 or (count > 0 and frame >= count) or frame >= MAX_FRAME:
+                return None  # (a seek past the end may land on frame 0 instead of failing)
             if frame:
                 cap.set(cv2.CAP_PROP_POS_FRAMES, frame)
             ok, image = cap.read()
