@@ -338,6 +338,29 @@ def test_refuses_a_marker_too_small_to_find_its_edges(media, tmp_path, capsys):
     assert abs(cal.camera.height_m - cam.height_m) < 0.02
 
 
+def test_refuses_a_marker_whose_white_border_is_too_narrow(tmp_path, capsys):
+    """A board whose white reaches a twentieth of the marker's side around it (1 px here): no edge
+    can be fitted, and the detector's own corners were off by 2-12 %, which read heights 12 cm too
+    tall on average (24 cm at worst) with only a warning: refused, with what to print instead. At a
+    tenth of its side (0.6 of a cell) it calibrates, heights within 0.1 cm on average (before: 1.3 cm
+    too tall)."""
+    from dataclasses import replace
+
+    from stature import synth
+
+    cam = Camera.from_pose((640, 480), 600, 2.5, 10.0, 2.0)
+    truths = {}
+    for quiet, name in ((0.05, "narrow.mp4"), (0.1, "tenth.mp4")):
+        sweep = replace(synth.MarkerSweep(n_frames=80), board_quiet_frac=quiet)
+        truths[name] = synth.render_marker_video(str(tmp_path / name), cam, sweep=sweep, seed=3)
+    line = assert_refused(capsys, tmp_path, tmp_path / "narrow.mp4", *MARKER, match="white around the marker is too narrow")
+    assert "white margin of a cell or more" in line
+    cal = calibrate_video(str(tmp_path / "tenth.mp4"), MarkerSpec(SIZE_M, MARGIN_M))
+    dmin, dmax = swept_range_m(truths["tenth.mp4"])
+    errors = person_height_errors(cam, cal.camera, dmin, dmax)
+    assert abs(errors.mean()) < 0.003 and np.abs(errors).max() < 0.01, (errors.mean(), np.abs(errors).max())
+
+
 # ---------------------------------------------------------------------------------- CAL.json
 def _valid_cal(tmp_path) -> dict:
     from stature.rules import fit_rule

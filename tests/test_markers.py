@@ -92,6 +92,35 @@ def test_corners_exact_on_area_sampled_markers(size_px, angle, blur):
     assert abs(markers.height_px(refined) / markers.height_px(truth) - 1) < 0.002
 
 
+@pytest.mark.slow
+def test_a_narrow_white_border_is_not_taken_for_the_marker(tmp_path):
+    """A board whose white reaches only a tenth of the marker's side around it (0.6 of a cell; the
+    ground beyond is darker): the fitted markers are their true size (before: 0.7 % small, so every
+    height 0.7 % too tall), those whose white is too narrow to fit left unfitted."""
+    from dataclasses import replace
+
+    from stature import synth
+    from stature.camera import Camera
+
+    cam = Camera.from_pose((640, 480), 600, 2.5, 10.0, 2.0)
+    sweep = replace(synth.MarkerSweep(n_frames=60), board_quiet_frac=0.1)
+    truth = synth.render_marker_video(str(tmp_path / "m.mp4"), cam, sweep=sweep, seed=3)
+    det, rows = markers.make_detector("DICT_4X4_50"), true_corners(truth)
+    cap = cv2.VideoCapture(str(tmp_path / "m.mp4"))
+    fitted, failed = [], 0
+    for index in range(sweep.n_frames):
+        ok, frame = cap.read()
+        found = markers.detect(cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY), det, 1) if ok else []
+        if index in rows and found:
+            corners, edges = markers.refine_corners(cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY), found[0][1], 6)
+            if edges is None:
+                failed += 1
+            else:
+                fitted.append(markers.height_px(corners) / markers.height_px(rows[index]) - 1)
+    assert len(fitted) >= 25 and len(fitted) >= failed, (len(fitted), failed)  # the calibration uses the fitted alone
+    assert abs(np.mean(fitted)) < 0.002, np.mean(fitted)
+
+
 def test_order_corners_starts_top_left_whatever_the_print_rotation():
     quad = np.array([[10.0, 10], [30, 11], [29, 31], [9, 30]])  # TL, TR, BR, BL (clockwise on screen)
     for k in range(4):

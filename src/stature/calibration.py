@@ -321,7 +321,7 @@ def _scan_video(video, marker: MarkerSpec, quiet: bool, progress):
     except ValueError as err:
         raise UserError(str(err)) from None
     w, h = video.info.size
-    seen, partial, samples, other_ids = [], 0, [], set()
+    seen, partial, samples, other_ids, narrow = [], 0, [], set(), set()
     n_read = 0
     sample_every = max(1, (video.info.frame_count or 60) // 4)
     for index, frame in video.frames(quiet=quiet, desc="calibrate", progress=progress):
@@ -338,7 +338,9 @@ def _scan_video(video, marker: MarkerSpec, quiet: bool, progress):
                 continue
             refined, edges = markers.refine_corners(gray, corners, cells)
             seen.append((index, marker_id, refined, edges is not None))
-    return seen, partial, samples, n_read, sorted(other_ids)
+            if edges is None and markers.white_too_narrow(gray, corners, cells):
+                narrow.add((index, marker_id))
+    return seen, partial, samples, n_read, sorted(other_ids), narrow
 
 
 def _moving_marker(seen, image_height: int) -> int:
@@ -393,7 +395,7 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
     if K_dist is not None and K_dist[2] is not None and tuple(K_dist[2]) != (w, h):
         raise UserError(f"the intrinsics are for {K_dist[2][0]}x{K_dist[2][1]} images, the video is {w}x{h}")
     scan_progress = (lambda f: progress(0.85 * f)) if progress else None
-    seen, partial, samples, n_read, other_ids = _scan_video(video, marker, quiet, scan_progress)
+    seen, partial, samples, n_read, other_ids, narrow = _scan_video(video, marker, quiet, scan_progress)
     if n_read == 0:
         raise UserError(f"video file has no readable frames: {video_path}")
     if not seen:
@@ -406,6 +408,14 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
         seen = [s for s in seen if s[1] == _moving_marker(seen, h)]
     refined = [s for s in seen if s[3]]
     n_unrefined = len(seen) - len(refined)
+    n_narrow = sum((i, mid) in narrow for i, mid, _, _ in seen)
+    if len(refined) < max(MIN_MARKER_FRAMES, len(seen) // 2) and n_narrow >= max(1, n_unrefined // 2):
+        from . import markers
+
+        raise UserError(f"the white around the marker is too narrow to find its edges in {n_narrow} of {len(seen)} "
+                        f"frames of {video_path} (where it is, the detector's corners are off by a few per cent): print "
+                        f"the marker with a white margin of a cell or more (1/{markers.cells_across(marker.dictionary)} "
+                        "of its side) all round and film it again")
     tiny = 0
     if len(refined) >= max(MIN_MARKER_FRAMES, len(seen) // 2):
         seen = refined  # the detector's own corners sit ~0.3-1 px inside: keep them out

@@ -20,6 +20,10 @@ from scipy.optimize import least_squares
 from scipy.special import ndtr
 
 BAND_IN, BAND_OUT = 0.6, 0.8  # the band fitted across a side, in cells (inside, outside)
+# The white around the marker may end within the band (a narrow quiet zone, the board's lower edge
+# near the ground): its end is looked for up to WHITE_LOOK_PX past the band, and the band then stops
+# WHITE_END_PX short of it; where that leaves under MIN_WHITE_PX of white, the side is not fitted
+WHITE_LOOK_PX, WHITE_END_PX, MIN_WHITE_PX = 3.0, 1.0, 1.0
 RECENTRE_CELLS = 0.25  # refit around the new corners when they moved more than this
 PIXEL_NOISE, CONTRAST_SPREAD = 2.0, 0.05  # grey levels; relative spread of the sides' contrasts
 LOG_BLUR0, BLUR_PULL = float(np.log(0.5)), 0.3  # edge blur prior: 0.5 px, weak (grey levels per log unit)
@@ -121,7 +125,10 @@ class _Band:
     narrow: float  # ... convolved with one of this width
 
 
-def _side_band(gray: np.ndarray, p0: np.ndarray, p1: np.ndarray, centre: np.ndarray, cell: float) -> _Band | None:
+_NARROW = object()  # _side_band: no band, the white beyond the side is too narrow to fit
+
+
+def _side_band(gray: np.ndarray, p0: np.ndarray, p1: np.ndarray, centre: np.ndarray, cell: float):
     length = float(np.linalg.norm(p1 - p0))
     if length < 4:
         return None
@@ -130,8 +137,9 @@ def _side_band(gray: np.ndarray, p0: np.ndarray, p1: np.ndarray, centre: np.ndar
     if n @ ((p0 + p1) / 2 - centre) < 0:
         n = -n
     w_in, w_out = BAND_IN * cell, BAND_OUT * cell
+    w_look = w_out + WHITE_LOOK_PX
     end_gap = 0.5 * cell + 1.0
-    pts = np.stack([p0, p1, p0 + n * w_out, p1 + n * w_out, p0 - n * w_in, p1 - n * w_in])
+    pts = np.stack([p0, p1, p0 + n * w_look, p1 + n * w_look, p0 - n * w_in, p1 - n * w_in])
     h, w = gray.shape
     x0, y0 = np.floor(pts.min(axis=0)).astype(int)
     x1, y1 = np.ceil(pts.max(axis=0)).astype(int)
@@ -142,12 +150,53 @@ def _side_band(gray: np.ndarray, p0: np.ndarray, p1: np.ndarray, centre: np.ndar
     P = np.c_[xx.ravel(), yy.ravel()].astype(float)
     a = (P - p0) @ t
     s = (P - p0) @ n
-    use = (a >= end_gap) & (a <= length - end_gap) & (s >= -w_in) & (s <= w_out)
+    along = (a >= end_gap) & (a <= length - end_gap) & (s >= -w_in) & (s <= w_look)
+    w_out = _white_reach(s[along], gray[yy.ravel()[along], xx.ravel()[along]].astype(float), w_out)
+    if w_out is None:
+        return _NARROW
+    use = along & (s <= w_out)
     if use.sum() < 6:
         return None
     val = gray[yy.ravel()[use], xx.ravel()[use]].astype(float)
     return _Band(p0, t, n, length, s[use], a[use] / length - 0.5, val,
                  max(abs(n[0]), abs(n[1])), min(abs(n[0]), abs(n[1])))
+
+
+def _white_reach(s: np.ndarray, val: np.ndarray, w_out: float) -> float | None:
+    """How far out of a side (``s``: pixels' distance across it, outward positive; ``val``: their
+    grey levels) its band may reach: ``w_out``, or less where the white around the marker ends
+    sooner (seen where the levels fall back by a quarter of the contrast beyond their brightest):
+    WHITE_END_PX short of where they are halfway down; None where that leaves under MIN_WHITE_PX.
+    (Before, the step fit took the darker ground beyond for part of the marker: with a white border
+    a tenth of the marker's side wide the markers read 0.7 % small, a twentieth 2.3 %, and every
+    height as much too tall.)"""
+    if len(s) < 6:
+        return w_out  # (too few pixels: the band is refused as before)
+    edges = np.arange(np.floor(s.min()), s.max() + 0.5, 0.5)
+    k = np.digitize(s, edges)
+    centres, levels = [], []
+    for j in np.unique(k):
+        m = k == j
+        if m.sum() >= 3:
+            centres.append(float(np.mean(s[m])))
+            levels.append(float(np.median(val[m])))
+    centres, levels = np.array(centres), np.array(levels)
+    inside, outside = centres < -1.0, (centres > 0.0) & (centres <= w_out)
+    if not inside.any() or not outside.any():
+        return w_out
+    dark = float(np.median(levels[inside]))
+    top = int(np.flatnonzero(outside)[np.argmax(levels[outside])])
+    white = levels[top]
+    if white - dark < 8:
+        return w_out
+    beyond = centres > centres[top]
+    if not np.any(beyond & (levels < dark + 0.75 * (white - dark))):
+        return w_out
+    half = 0.5 * (white + levels[beyond].min())
+    j = int(np.flatnonzero(beyond & (levels < half))[0])
+    end = centres[j - 1] + (levels[j - 1] - half) / max(levels[j - 1] - levels[j], 1e-9) * (centres[j] - centres[j - 1])
+    reach = min(w_out, float(end) - WHITE_END_PX)
+    return reach if reach >= MIN_WHITE_PX else None
 
 
 def _step(band: _Band, d0: float, d1: float, log_sig: float, derivatives: bool = False):
@@ -176,7 +225,7 @@ def _fit_sides(gray: np.ndarray, quad: np.ndarray, cells: int) -> list[EdgeFit] 
     for k in range(4):
         cell = _cell_across(quad, k, cells)
         band = _side_band(gray, quad[k], quad[(k + 1) % 4], centre, cell)
-        if band is None:
+        if band is None or band is _NARROW:
             return None
         bands.append((band, cell))
     allv = np.concatenate([b.val for b, _ in bands])
@@ -248,6 +297,18 @@ def _int_ndtr(u: np.ndarray) -> np.ndarray:
 def _intersect(e1: EdgeFit, e2: EdgeFit) -> np.ndarray:
     A = np.stack([e1.normal, e2.normal])
     return np.linalg.solve(A, np.array([e1.offset, e2.offset]))
+
+
+def white_too_narrow(gray: np.ndarray, corners: np.ndarray, cells: int = 6) -> bool:
+    """Does the white around the marker end too close to a side to fit its edge (under MIN_WHITE_PX
+    of it)? Then the detector's own corners are off as well (by a few per cent)."""
+    g = gray if gray.ndim == 2 else cv2.cvtColor(gray, cv2.COLOR_BGR2GRAY)
+    quad = np.asarray(corners, float).reshape(4, 2)
+    centre = quad.mean(axis=0)
+    for k in range(4):
+        if _side_band(g, quad[k], quad[(k + 1) % 4], centre, _cell_across(quad, k, cells)) is _NARROW:
+            return True
+    return False
 
 
 def refine_corners(gray: np.ndarray, corners: np.ndarray, cells: int = 6, max_rounds: int = 3):
