@@ -415,7 +415,7 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
         raise UserError(f"the white around the marker is too narrow to find its edges in {n_narrow} of {len(seen)} "
                         f"frames of {video_path} (where it is, the detector's corners are off by a few per cent): print "
                         f"the marker with a white margin of a cell or more (1/{markers.cells_across(marker.dictionary)} "
-                        "of its side) all round and film it again")
+                        "of its side) all round, or film it nearer or at a higher resolution")
     tiny = 0
     if len(refined) >= max(MIN_MARKER_FRAMES, len(seen) // 2):
         seen = refined  # the detector's own corners sit ~0.3-1 px inside: keep them out
