@@ -30,6 +30,10 @@ blur spreads the outline: heights up by up to 0.8 cm). At 8.3 fps a walker
 seen in 13 usable frames (about 5 a step) had no step rhythm to fit and read half a gait dip
 short, -1.9 cm, not covered (present-from-frame-0; tilt18-720 -1.5): `stats.with_unresolved_gait`
 since (-0.0 and +0.3).
+
+Session 33 (the marker's edges kept to its white border, `markers._white_reach`): every figure the
+same within 0.1 cm but tilt18-720 at 0.35x (+1.09 -0.05, was +1.00 +0.66) and two-crossing at
+0.35x (+0.89 +2.24); present-from-frame-0's walker at quality 25 +2.43, still not covered.
 """
 
 from __future__ import annotations
