@@ -244,6 +244,12 @@ def test_the_form_pages_work_without_javascript(server, tiny_video):
     status, page = server.post("/calibrate", {"marker_size": "huge"}, {"video": ("cal.avi", tiny_video)},
                                headers={"Accept": "text/html"})
     assert status == 400 and b"marker_size must be a number" in page and b'value="huge"' in page
+    assert b'id="camera-error"' not in page
+    # a bad known camera's problem is shown by the camera's form, not the marker video's
+    status, page = server.post("/calibrate", {}, {"camera": ("CAMERA.json", b"not json")}, headers={"Accept": "text/html"})
+    assert status == 415 and b'id="camera-error"' in page and b"is not JSON" in page
+    marker_form = page.split(b'id="camera-form"')[0]
+    assert b"is not JSON" not in marker_form
     status, _, headers = server.request("POST", "/calibrate", *_form({"marker_size": "0.2"}, tiny_video))
     assert status == 303 and re.search(r"/calibrations/[0-9a-f]{16}$", headers["Location"])
 

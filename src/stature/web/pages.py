@@ -51,10 +51,12 @@ def calibrate():
     return _calibrate_form({})
 
 
-def _calibrate_form(values: dict, error: str | None = None, status: int = 200):
+def _calibrate_form(values: dict, error: str | None = None, status: int = 200, form: str = "marker"):
+    """The calibration page; ``error`` is shown in ``form`` ("marker": the marker video's, "camera":
+    the known camera's), the one that was sent."""
     from ..rules import RULE_NAMES
 
-    html = render_template("calibrate.html", values=values, error=error, dictionaries=DICTIONARIES,
+    html = render_template("calibrate.html", values=values, error=error, error_form=form, dictionaries=DICTIONARIES,
                            rules=RULE_NAMES, max_bytes=service().max_upload_bytes)
     return html, status
 
@@ -66,7 +68,9 @@ def calibrate_submit():
     except FormError as err:
         if wants_json():
             return jsonify({"error": str(err)}), err.status
-        return _calibrate_form(request.form.to_dict(), str(err), err.status)
+        camera = request.files.get("camera")
+        form = "camera" if camera is not None and getattr(camera, "filename", None) else "marker"
+        return _calibrate_form(request.form.to_dict(), str(err), err.status, form)
     return _started("calibration", job_id)
 
 
