@@ -361,6 +361,37 @@ def test_refuses_a_marker_whose_white_border_is_too_narrow(tmp_path, capsys):
     assert abs(errors.mean()) < 0.003 and np.abs(errors).max() < 0.01, (errors.mean(), np.abs(errors).max())
 
 
+def test_soft_or_motion_blurred_marker_edges_are_warned_of(tmp_path):
+    """The renders' marker edges are sharp (fitted blur 0.1-0.4 px); a camera's are softer, and
+    blur in linear light through a tone curve makes the marker read small: tilt10-640's marker
+    video blurred 0.8 px so read heights +6.2 cm. The calibration says so, and says when the blur
+    runs one way (the marker moving during the exposure); a sharp video gets neither warning."""
+    from stature import synth
+    from stature.synth import VideoWriter
+
+    cam = Camera.from_pose((640, 480), 600, 2.5, 10.0, 2.0)
+    sharp = tmp_path / "sharp.mp4"
+    synth.render_marker_video(str(sharp), cam, sweep=synth.MarkerSweep(n_frames=70), seed=3)
+    frames = _frames(sharp)
+
+    def linear_light_blur(f):
+        linear = cv2.GaussianBlur((f.astype(np.float32) / 255) ** 2.2, (0, 0), 0.9)
+        return np.clip(255 * linear ** (1 / 2.2) + 0.5, 0, 255).astype(np.uint8)
+
+    variants = {"soft": linear_light_blur, "moving": lambda f: cv2.filter2D(f, -1, np.ones((1, 4), np.float32) / 4)}
+    warned = {}
+    for name, change in variants.items():
+        with VideoWriter(str(tmp_path / f"{name}.mp4"), (640, 480), 25.0) as vw:
+            for f in frames:
+                vw.write(change(f))
+    for name in ("sharp", *variants):
+        cal = calibrate_video(str(tmp_path / f"{name}.mp4"), MarkerSpec(SIZE_M, MARGIN_M))
+        warned[name] = " ".join(cal.camera_report["warnings"])
+    assert "edges are soft" not in warned["sharp"] and "moved during the exposure" not in warned["sharp"]
+    assert "edges are soft" in warned["soft"]
+    assert "moved during the exposure" in warned["moving"] and "blurred sideways" in warned["moving"]
+
+
 # ---------------------------------------------------------------------------------- CAL.json
 def _valid_cal(tmp_path) -> dict:
     from stature.rules import fit_rule

@@ -321,7 +321,7 @@ def _scan_video(video, marker: MarkerSpec, quiet: bool, progress):
     except ValueError as err:
         raise UserError(str(err)) from None
     w, h = video.info.size
-    seen, partial, samples, other_ids, narrow = [], 0, [], set(), set()
+    seen, partial, samples, other_ids, narrow, blurs = [], 0, [], set(), set(), {}
     n_read = 0
     sample_every = max(1, (video.info.frame_count or 60) // 4)
     for index, frame in video.frames(quiet=quiet, desc="calibrate", progress=progress):
@@ -340,7 +340,38 @@ def _scan_video(video, marker: MarkerSpec, quiet: bool, progress):
             seen.append((index, marker_id, refined, edges is not None))
             if edges is None and markers.white_too_narrow(gray, corners, cells):
                 narrow.add((index, marker_id))
-    return seen, partial, samples, n_read, sorted(other_ids), narrow
+            if edges is not None:
+                blurs[(index, marker_id)] = [e.sigma for e in edges]
+    return seen, partial, samples, n_read, sorted(other_ids), narrow, blurs
+
+
+SOFT_EDGE_PX = 0.6  # the marker's fitted edge blur (1 sigma, px) over which the calibration warns
+# (rendered marker videos: 0.1-0.4 px). Blur in linear light, as lenses and physically based
+# renderers blur, turned into grey levels by a camera's tone curve, is not a symmetric step: the
+# fit then finds the black marker small. tilt10-640's marker video blurred by 0.8 px in linear
+# light (gamma 2.2) read heights +6.2 cm (+0.5 cm with the same blur in grey levels)
+MOTION_BLUR_RATIO = 2.5  # edges this many times softer one way than the other: motion blur
+
+
+def soft_edge_warnings(blurs: list) -> list[str]:
+    """Warnings on the fitted edge blur of the marker frames (each: the four sides' sigmas, top,
+    right, bottom, left): soft edges (out of focus, a long exposure), or blur along one direction
+    (the marker moving during the exposure)."""
+    if not blurs:
+        return []
+    b = np.median(np.asarray(blurs, float), axis=0)
+    across_rows, across_cols = (b[0] + b[2]) / 2, (b[1] + b[3]) / 2  # top/bottom edges; left/right edges
+    soft, sharp = max(across_rows, across_cols), min(across_rows, across_cols)
+    out = []
+    if soft > SOFT_EDGE_PX and soft > MOTION_BLUR_RATIO * max(sharp, 0.1):
+        out.append(f"the marker's edges are blurred {'up and down' if across_rows > across_cols else 'sideways'} "
+                   f"({soft:.1f} px against {sharp:.1f} px the other way): it moved during the exposure, which can "
+                   "make it read several per cent small; film with a shorter exposure, or stop the marker at each place")
+    elif soft > SOFT_EDGE_PX:
+        out.append(f"the marker's edges are soft (blur {soft:.1f} px): with a camera's usual tone curve a soft "
+                   "black edge looks thinner, the marker a few per cent small and heights as much too tall; film it "
+                   "in focus and good light, nearer or bigger, or check the calibration with a person of known height")
+    return out
 
 
 def _moving_marker(seen, image_height: int) -> int:
@@ -395,7 +426,7 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
     if K_dist is not None and K_dist[2] is not None and tuple(K_dist[2]) != (w, h):
         raise UserError(f"the intrinsics are for {K_dist[2][0]}x{K_dist[2][1]} images, the video is {w}x{h}")
     scan_progress = (lambda f: progress(0.85 * f)) if progress else None
-    seen, partial, samples, n_read, other_ids, narrow = _scan_video(video, marker, quiet, scan_progress)
+    seen, partial, samples, n_read, other_ids, narrow, blurs = _scan_video(video, marker, quiet, scan_progress)
     if n_read == 0:
         raise UserError(f"video file has no readable frames: {video_path}")
     if not seen:
@@ -479,6 +510,7 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
         report.setdefault("warnings", []).append(
             f"{short_sweep}: the rule holds only within that strip; the camera is fixed well enough (heights "
             f"±{100 * sigma:.1f} cm, 1 sigma, from the calibration where the marker went): {film} for more")
+    report.setdefault("warnings", []).extend(soft_edge_warnings([blurs[i, mid] for i, mid, _, ok in seen if ok]))
     unrefined = sum(not o["refined"] for o in observations)
     if unrefined:
         report.setdefault("warnings", []).append(
