@@ -379,17 +379,28 @@ def test_soft_or_motion_blurred_marker_edges_are_warned_of(tmp_path):
         return np.clip(255 * linear ** (1 / 2.2) + 0.5, 0, 255).astype(np.uint8)
 
     variants = {"soft": linear_light_blur, "moving": lambda f: cv2.filter2D(f, -1, np.ones((1, 4), np.float32) / 4)}
-    warned = {}
+    warned, cals = {}, {}
     for name, change in variants.items():
         with VideoWriter(str(tmp_path / f"{name}.mp4"), (640, 480), 25.0) as vw:
             for f in frames:
                 vw.write(change(f))
     for name in ("sharp", *variants):
-        cal = calibrate_video(str(tmp_path / f"{name}.mp4"), MarkerSpec(SIZE_M, MARGIN_M))
-        warned[name] = " ".join(cal.camera_report["warnings"])
+        cals[name] = calibrate_video(str(tmp_path / f"{name}.mp4"), MarkerSpec(SIZE_M, MARGIN_M))
+        warned[name] = " ".join(cals[name].camera_report["warnings"])
     assert "edges are soft" not in warned["sharp"] and "moved during the exposure" not in warned["sharp"]
     assert "edges are soft" in warned["soft"]
     assert "moved during the exposure" in warned["moving"] and "blurred sideways" in warned["moving"]
+    # and the heights' calibration uncertainty carries the scale the soft edges may be off by
+    from stature.heights import HeightMeter
+
+    assert "edge_scale_sigma" not in cals["sharp"].source
+    scale = cals["soft"].source["edge_scale_sigma"]
+    assert 0.02 < scale < 0.08, scale
+    head, sole = cam.project(np.array([[0.0, 6.0, 1.8], [0.0, 6.0, 0.0]]))
+    for name in ("sharp", "soft"):
+        meter = HeightMeter(cals[name], method="metric")
+        sigma = meter.calibration_sigma(head[None], sole[None], np.array([1.8]))[0]
+        assert (sigma >= scale * 1.8) == (name == "soft"), (name, sigma)
 
 
 # ---------------------------------------------------------------------------------- CAL.json

@@ -351,6 +351,19 @@ SOFT_EDGE_PX = 0.6  # the marker's fitted edge blur (1 sigma, px) over which the
 # fit then finds the black marker small. tilt10-640's marker video blurred by 0.8 px in linear
 # light (gamma 2.2) read heights +6.2 cm (+0.5 cm with the same blur in grey levels)
 MOTION_BLUR_RATIO = 2.5  # edges this many times softer one way than the other: motion blur
+EDGE_SHIFT_PER_BLUR = 0.4  # how far (in blur sigmas) soft edges may sit inside the true ones, each
+# (the video above: markers 3.4 % small, 20 px tall, blur 0.86 px): with soft edges the heights
+# carry a scale uncertainty of 2 x this x the blur over the marker's median height, 1 sigma
+
+
+def edge_scale_sigma(blurs: list, sizes_px) -> float:
+    """The relative 1-sigma scale uncertainty soft marker edges leave in every height (0 when
+    they are sharp): see EDGE_SHIFT_PER_BLUR. ``blurs``: each fitted frame's four sides' blur
+    sigmas; ``sizes_px``: the marker's height in those frames."""
+    if not blurs or not len(sizes_px):
+        return 0.0
+    soft = float(np.max(np.median(np.asarray(blurs, float), axis=0)))
+    return 2 * EDGE_SHIFT_PER_BLUR * soft / float(np.median(sizes_px)) if soft > SOFT_EDGE_PX else 0.0
 
 
 def soft_edge_warnings(blurs: list) -> list[str]:
@@ -510,7 +523,9 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
         report.setdefault("warnings", []).append(
             f"{short_sweep}: the rule holds only within that strip; the camera is fixed well enough (heights "
             f"±{100 * sigma:.1f} cm, 1 sigma, from the calibration where the marker went): {film} for more")
-    report.setdefault("warnings", []).extend(soft_edge_warnings([blurs[i, mid] for i, mid, _, ok in seen if ok]))
+    fitted_blurs = [blurs[i, mid] for i, mid, _, ok in seen if ok]
+    report.setdefault("warnings", []).extend(soft_edge_warnings(fitted_blurs))
+    scale_sigma = edge_scale_sigma(fitted_blurs, [o["height_px"] for o in observations if o["refined"]])
     unrefined = sum(not o["refined"] for o in observations)
     if unrefined:
         report.setdefault("warnings", []).append(
@@ -523,6 +538,7 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
         source={"kind": "marker-video", "video": str(video_path), "frames_read": n_read,
                 "frames_with_marker": len(observations), "marker_sightings_at_edge": partial,
                 "frames_edge_fit_failed": n_unrefined,
+                **({"edge_scale_sigma": scale_sigma} if scale_sigma else {}),
                 "other_marker_ids": [i for i in ids_seen if i != observations[0]["marker_id"]] + other_ids,
                 "intrinsics_given": K_dist is not None},
         marker=MarkerSpec(marker.size_m, marker.margin_m, marker.dictionary,

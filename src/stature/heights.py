@@ -196,22 +196,27 @@ class HeightMeter:
         metric: the camera's parameter covariance propagated (``bundle.height_sigma``); zero when
         the calibration carries none (a camera given as known). rule: the chosen rule's residual
         RMS of Cf times the pixel height (the rule's misfit at any distance), and never less than
-        RULE_MODEL_FRAC of the height (what the rule cannot know: perspective along the body)."""
+        RULE_MODEL_FRAC of the height (what the rule cannot know: perspective along the body).
+        Both with, in quadrature, the scale uncertainty soft marker edges leave (the calibration's
+        ``source["edge_scale_sigma"]``, absent when they are sharp)."""
         head_px = np.asarray(head_px, float).reshape(-1, 2)
         sole_px = np.asarray(sole_px, float).reshape(-1, 2)
+        # soft marker edges leave a scale uncertainty in every height (calibration.edge_scale_sigma)
+        scale = float((self.calibration.source or {}).get("edge_scale_sigma") or 0.0)
+        edge = scale * np.abs(np.nan_to_num(np.asarray(heights, float))) * np.ones(len(head_px))
         if self.method == "metric":
             report = self.calibration.camera_report or {}
             if not report.get("covariance"):
-                return np.zeros(len(head_px))
+                return edge
             if self._height_sigma is None:  # the perturbed cameras, built once
                 from .bundle import height_sigma_model
 
                 self._height_sigma = height_sigma_model(self.camera, report)
-            return self._height_sigma(head_px, sole_px)
+            return np.hypot(self._height_sigma(head_px, sole_px), edge)
         fit = self.calibration.rules[self.rule]
         rms = float(fit.get("rms") or 0.0)
         misfit = rms * np.linalg.norm(head_px - sole_px, axis=1)
-        return np.maximum(misfit, RULE_MODEL_FRAC * np.abs(np.nan_to_num(np.asarray(heights, float))))
+        return np.hypot(np.maximum(misfit, RULE_MODEL_FRAC * np.abs(np.nan_to_num(np.asarray(heights, float)))), edge)
 
 
 def _towards_camera(heading_xy: np.ndarray, away: np.ndarray, standing: float) -> np.ndarray:
