@@ -356,13 +356,20 @@ EDGE_SHIFT_PER_BLUR = 0.4  # how far (in blur sigmas) soft edges may sit inside 
 # carry a scale uncertainty of 2 x this x the blur over the marker's median height, 1 sigma
 
 
+def _edge_blur(blurs: list) -> tuple[float, float]:
+    """The median fitted blur of the marker's top and bottom edges and of its left and right ones
+    (``blurs``: each fitted frame's four sides' sigmas, top, right, bottom, left)."""
+    b = np.median(np.asarray(blurs, float), axis=0)
+    return float(b[0] + b[2]) / 2, float(b[1] + b[3]) / 2
+
+
 def edge_scale_sigma(blurs: list, sizes_px) -> float:
     """The relative 1-sigma scale uncertainty soft marker edges leave in every height (0 when
     they are sharp): see EDGE_SHIFT_PER_BLUR. ``blurs``: each fitted frame's four sides' blur
     sigmas; ``sizes_px``: the marker's height in those frames."""
     if not blurs or not len(sizes_px):
         return 0.0
-    soft = float(np.max(np.median(np.asarray(blurs, float), axis=0)))
+    soft = max(_edge_blur(blurs))
     return 2 * EDGE_SHIFT_PER_BLUR * soft / float(np.median(sizes_px)) if soft > SOFT_EDGE_PX else 0.0
 
 
@@ -372,8 +379,7 @@ def soft_edge_warnings(blurs: list) -> list[str]:
     (the marker moving during the exposure)."""
     if not blurs:
         return []
-    b = np.median(np.asarray(blurs, float), axis=0)
-    across_rows, across_cols = (b[0] + b[2]) / 2, (b[1] + b[3]) / 2  # top/bottom edges; left/right edges
+    across_rows, across_cols = _edge_blur(blurs)
     soft, sharp = max(across_rows, across_cols), min(across_rows, across_cols)
     out = []
     if soft > SOFT_EDGE_PX and soft > MOTION_BLUR_RATIO * max(sharp, 0.1):
