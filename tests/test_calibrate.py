@@ -361,17 +361,19 @@ def test_refuses_a_marker_whose_white_border_is_too_narrow(tmp_path, capsys):
     assert abs(errors.mean()) < 0.003 and np.abs(errors).max() < 0.01, (errors.mean(), np.abs(errors).max())
 
 
-def test_soft_or_motion_blurred_marker_edges_are_warned_of(tmp_path):
+def test_soft_marker_edges_through_a_tone_curve_are_measured_where_they_are(tmp_path):
     """The renders' marker edges are sharp (fitted blur 0.1-0.4 px); a camera's are softer, and
-    blur in linear light through a tone curve makes the marker read small: tilt10-640's marker
-    video blurred 0.8 px so read heights +6.2 cm. The calibration says so, and says when the blur
-    runs one way (the marker moving during the exposure); a sharp video gets neither warning."""
+    blur in linear light through a tone curve makes the black marker look small (tilt10-640's
+    marker video blurred 0.8 px so: heights +6.2 cm). The calibration finds the curve from the
+    marker's own border, fits the corners again through it and says so; the heights come out
+    right, their uncertainty keeps a share of the shift. Motion blur (the marker moving during
+    the exposure) is warned of; a sharp video gets neither warning and no curve."""
     from stature import synth
     from stature.synth import VideoWriter
 
     cam = Camera.from_pose((640, 480), 600, 2.5, 10.0, 2.0)
     sharp = tmp_path / "sharp.mp4"
-    synth.render_marker_video(str(sharp), cam, sweep=synth.MarkerSweep(n_frames=70), seed=3)
+    truth = synth.render_marker_video(str(sharp), cam, sweep=synth.MarkerSweep(n_frames=70), seed=3)
     frames = _frames(sharp)
 
     def linear_light_blur(f):
@@ -388,14 +390,21 @@ def test_soft_or_motion_blurred_marker_edges_are_warned_of(tmp_path):
         cals[name] = calibrate_video(str(tmp_path / f"{name}.mp4"), MarkerSpec(SIZE_M, MARGIN_M))
         warned[name] = " ".join(cals[name].camera_report["warnings"])
     assert "edges are soft" not in warned["sharp"] and "moved during the exposure" not in warned["sharp"]
-    assert "edges are soft" in warned["soft"]
+    assert "tone_gamma" not in cals["sharp"].source and "tone_gamma" not in cals["moving"].source
+    assert "edges are soft" in warned["soft"] and "tone curve" in warned["soft"]
+    assert 1.3 < cals["soft"].source["tone_gamma"] < 2.4 and cals["soft"].source["edge_shift_px"] > 0.15
     assert "moved during the exposure" in warned["moving"] and "blurred sideways" in warned["moving"]
-    # and the heights' calibration uncertainty carries the scale the soft edges may be off by
+    dmin, dmax = swept_range_m(truth)
+    errors = {name: person_height_errors(cam, cals[name].camera, dmin, dmax) for name in ("sharp", "soft")}
+    assert abs(errors["sharp"].mean()) < 0.003, errors["sharp"].mean()
+    assert abs(errors["soft"].mean()) < 0.012, errors["soft"].mean()  # (+5.4 cm without the curve)
+    # the heights' calibration uncertainty carries the share of the shift that may remain
     from stature.heights import HeightMeter
 
     assert "edge_scale_sigma" not in cals["sharp"].source
     scale = cals["soft"].source["edge_scale_sigma"]
-    assert 0.02 < scale < 0.08, scale
+    assert 0.003 < scale < 0.02, scale
+    assert cals["moving"].source["edge_scale_sigma"] > 0.02
     head, sole = cam.project(np.array([[0.0, 6.0, 1.8], [0.0, 6.0, 0.0]]))
     for name in ("sharp", "soft"):
         meter = HeightMeter(cals[name], method="metric")

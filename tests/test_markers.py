@@ -58,8 +58,11 @@ def test_refined_corners_carry_no_inward_bias(media, scene, height_tol):
     assert abs(h1.mean()) < height_tol and h1.std() < 2 * height_tol
 
 
-def _marker_image(size_px: float, angle_deg: float, ss: int = 16, shape=(64, 64), blur: float = 0.0):
-    """A DICT_4X4_50 id 1 marker on white, area-sampled (ss x ss per pixel): image and true corners."""
+def _marker_image(size_px: float, angle_deg: float, ss: int = 16, shape=(64, 64), blur: float = 0.0,
+                  gamma: float = 1.0):
+    """A DICT_4X4_50 id 1 marker on white, area-sampled (ss x ss per pixel): image and true corners.
+    ``gamma`` > 1: area-sampled and blurred in linear light, then through the tone curve
+    ``linear ** (1 / gamma)`` (levels 30 and 230 the same either way)."""
     cells = (cv2.aruco.generateImageMarker(markers.get_dictionary("DICT_4X4_50"), 1, 6, borderBits=1) > 127)
     h, w = shape
     c0 = np.array([w / 2 - 0.37, h / 2 + 0.21])
@@ -72,9 +75,11 @@ def _marker_image(size_px: float, angle_deg: float, ss: int = 16, shape=(64, 64)
     inside = (col >= 0) & (col < 6) & (row >= 0) & (row < 6)
     white = np.ones(len(P), bool)
     white[inside] = cells[row[inside], col[inside]]
-    img = (30 + 200 * white.reshape(h, ss, w, ss).mean(axis=(1, 3))).astype(np.float32)
+    lo, hi = (30 / 255) ** gamma, (230 / 255) ** gamma
+    img = (lo + (hi - lo) * white.reshape(h, ss, w, ss).mean(axis=(1, 3))).astype(np.float32)
     if blur:
         img = cv2.GaussianBlur(img, (0, 0), blur)
+    img = 255 * img ** (1 / gamma)
     corners = c0 + (np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float) - 0.5) * size_px @ R.T
     return np.clip(img + 0.5, 0, 255).astype(np.uint8), corners
 
@@ -90,6 +95,42 @@ def test_corners_exact_on_area_sampled_markers(size_px, angle, blur):
     truth = markers.order_corners(truth)
     assert np.abs(refined - truth).max() < 0.05, np.abs(refined - truth).max()
     assert abs(markers.height_px(refined) / markers.height_px(truth) - 1) < 0.002
+
+
+def test_the_border_tells_a_tone_curve_from_a_blur_and_takes_it_back():
+    """A blur in the grey levels moves no edge, and the black border's bar agrees with the fitted
+    sides (shift ~0; a blur near a third of a cell moves them a little, and the bar says so). A blur in linear light through a tone curve (gamma 2.2) moves every edge into
+    the black: the fitted marker is small, the border says by how much, and the levels taken back
+    through the curve found from it (``tone.fit_gamma``) give the true corners again."""
+    from stature import tone
+
+    cells = markers.marker_cells("DICT_4X4_50", 1)
+    views = [(16.0 + 2.3 * k, -20.0 + 9.0 * k) for k in range(6)]
+    shifts, patches, truths = {}, [], []
+    for kind, gamma, blur in (("grey levels", 1.0, 0.5), ("linear light", 2.2, 0.9)):
+        shifts[kind] = []
+        for size, angle in views:
+            img, truth = _marker_image(size, angle, blur=blur, gamma=gamma)
+            corners = markers.order_corners(truth) + (0.4, -0.3)  # (the detector misses some of these)
+            quad, edges = markers.refine_corners(img, corners, 6)
+            oriented = markers.oriented_cells(img, quad, cells)
+            assert edges is not None and oriented is not None
+            shifts[kind].append(np.median(markers.border_shifts(img, quad, edges, oriented)))
+            if gamma > 1:
+                patches.append(tone.patch_around(img, corners, cells))
+                truths.append(markers.order_corners(truth))
+                inside = np.linalg.norm(quad - quad.mean(axis=0), axis=1) - np.linalg.norm(truths[-1] - quad.mean(axis=0), axis=1)
+                assert inside.mean() < -0.25, inside  # the fitted corners sit well inside the true ones
+    assert np.abs(shifts["grey levels"]).max() < 0.04, shifts
+    assert min(shifts["linear light"]) > 0.2, shifts  # (0.24-0.49 px)
+    patches = patches * 8  # (enough bars to judge: 6 views, ~2-6 bars each)
+    fit = tone.fit_gamma(patches)
+    assert fit is not None and 1.9 < fit.gamma < 2.5 and abs(fit.shift_after_px) < 0.02, fit
+    for patch, truth in zip(patches, truths):  # (gamma 2.02: the corners 0.38-0.71 px inside before, now within 0.09)
+        again, edges = tone.refit(patch, fit.gamma)
+        centre = truth.mean(axis=0)
+        outward = np.linalg.norm(again - centre, axis=1) - np.linalg.norm(truth - centre, axis=1)
+        assert edges is not None and abs(outward.mean()) < 0.1 and np.abs(again - truth).max() < 0.15, (outward, again - truth)
 
 
 @pytest.mark.slow

@@ -6,7 +6,9 @@ CAL.json schema (``"schema": "stature.calibration", "version": 1``)::
       "schema": "stature.calibration", "version": 1,
       "created": ISO time, "stature_version": "...",
       "image_size": [w, h],
-      "source": {"kind": "marker-video" | "camera-file" | "walkers" | ..., "video": path, ...},
+      "source": {"kind": "marker-video" | "camera-file" | "walkers" | ..., "video": path, ...,
+                 "edge_scale_sigma": soft marker edges' relative 1-sigma scale in every height,
+                 "tone_gamma", "edge_shift_px": the tone curve taken back (see ``tone``)},
       "marker": {"size_m", "margin_m", "dictionary", "marker_id", "on_floor"} | null,
       "observations": [  # one per frame where the marker was wholly seen
         {"frame", "marker_id", "corners": [[x, y] x4, image order TL, TR, BR, BL],
@@ -313,7 +315,7 @@ def marker_observation(frame: int, marker_id: int, corners: np.ndarray, image_si
 
 def _scan_video(video, marker: MarkerSpec, quiet: bool, progress):
     """Per-frame marker corners (refined), frames kept for a dictionary scan, partial sightings."""
-    from . import markers
+    from . import markers, tone
 
     try:
         detector = markers.make_detector(marker.dictionary)
@@ -321,7 +323,7 @@ def _scan_video(video, marker: MarkerSpec, quiet: bool, progress):
     except ValueError as err:
         raise UserError(str(err)) from None
     w, h = video.info.size
-    seen, partial, samples, other_ids, narrow, blurs = [], 0, [], set(), set(), {}
+    seen, partial, samples, other_ids, narrow, blurs, patches, cells_of = [], 0, [], set(), set(), {}, {}, {}
     n_read = 0
     sample_every = max(1, (video.info.frame_count or 60) // 4)
     for index, frame in video.frames(quiet=quiet, desc="calibrate", progress=progress):
@@ -342,7 +344,10 @@ def _scan_video(video, marker: MarkerSpec, quiet: bool, progress):
                 narrow.add((index, marker_id))
             if edges is not None:
                 blurs[(index, marker_id)] = [e.sigma for e in edges]
-    return seen, partial, samples, n_read, sorted(other_ids), narrow, blurs
+                if marker_id not in cells_of:
+                    cells_of[marker_id] = markers.marker_cells(marker.dictionary, marker_id)
+                patches[(index, marker_id)] = tone.patch_around(gray, corners, cells_of[marker_id])
+    return seen, partial, samples, n_read, sorted(other_ids), narrow, blurs, patches
 
 
 SOFT_EDGE_PX = 0.6  # the marker's fitted edge blur (1 sigma, px) over which the calibration warns
@@ -350,6 +355,8 @@ SOFT_EDGE_PX = 0.6  # the marker's fitted edge blur (1 sigma, px) over which the
 # renderers blur, turned into grey levels by a camera's tone curve, is not a symmetric step: the
 # fit then finds the black marker small. tilt10-640's marker video blurred by 0.8 px in linear
 # light (gamma 2.2) read heights +6.2 cm (+0.5 cm with the same blur in grey levels)
+TONE_RESIDUAL = 0.25  # where the tone curve was taken back (``tone``), the share of the shift it took
+# away that may remain (1 sigma): measured below
 MOTION_BLUR_RATIO = 2.5  # edges this many times softer one way than the other: motion blur
 EDGE_SHIFT_PER_BLUR = 0.4  # how far (in blur sigmas) soft edges may sit inside the true ones, each
 # (the video above: markers 3.4 % small, 20 px tall, blur 0.86 px): with soft edges the heights
@@ -363,17 +370,22 @@ def _edge_blur(blurs: list) -> tuple[float, float]:
     return float(b[0] + b[2]) / 2, float(b[1] + b[3]) / 2
 
 
-def edge_scale_sigma(blurs: list, sizes_px) -> float:
+def edge_scale_sigma(blurs: list, sizes_px, tone_fit=None) -> float:
     """The relative 1-sigma scale uncertainty soft marker edges leave in every height (0 when
-    they are sharp): see EDGE_SHIFT_PER_BLUR. ``blurs``: each fitted frame's four sides' blur
-    sigmas; ``sizes_px``: the marker's height in those frames."""
+    they are sharp): see EDGE_SHIFT_PER_BLUR; where the tone curve was found (``tone_fit``, a
+    ``tone.ToneFit``) and the corners fitted again in linear light, TONE_RESIDUAL of the shift it
+    took away. ``blurs``: each fitted frame's four sides' blur sigmas; ``sizes_px``: the marker's
+    height in those frames."""
     if not blurs or not len(sizes_px):
         return 0.0
+    size = float(np.median(sizes_px))
+    if tone_fit is not None:
+        return 2 * TONE_RESIDUAL * abs(tone_fit.shift_px) / size
     soft = max(_edge_blur(blurs))
-    return 2 * EDGE_SHIFT_PER_BLUR * soft / float(np.median(sizes_px)) if soft > SOFT_EDGE_PX else 0.0
+    return 2 * EDGE_SHIFT_PER_BLUR * soft / size if soft > SOFT_EDGE_PX else 0.0
 
 
-def soft_edge_warnings(blurs: list) -> list[str]:
+def soft_edge_warnings(blurs: list, tone_fit=None) -> list[str]:
     """Warnings on the fitted edge blur of the marker frames (each: the four sides' sigmas, top,
     right, bottom, left): soft edges (out of focus, a long exposure), or blur along one direction
     (the marker moving during the exposure)."""
@@ -386,11 +398,32 @@ def soft_edge_warnings(blurs: list) -> list[str]:
         out.append(f"the marker's edges are blurred {'up and down' if across_rows > across_cols else 'sideways'} "
                    f"({soft:.1f} px against {sharp:.1f} px the other way): it moved during the exposure, which can "
                    "make it read several per cent small; film with a shorter exposure, or stop the marker at each place")
+    elif tone_fit is not None:
+        out.append(f"the marker's edges are soft (blur {soft:.1f} px) and the camera's tone curve made them look "
+                   f"{tone_fit.shift_px:.2f} px inside the true ones; its curve (gamma {tone_fit.gamma:.2f}) was read off the "
+                   "marker's border and the corners fitted again without it: check the calibration with a person of "
+                   "known height, or film the marker in focus and good light, nearer or bigger")
     elif soft > SOFT_EDGE_PX:
         out.append(f"the marker's edges are soft (blur {soft:.1f} px): with a camera's usual tone curve a soft "
                    "black edge looks thinner, the marker a few per cent small and heights as much too tall; film it "
                    "in focus and good light, nearer or bigger, or check the calibration with a person of known height")
     return out
+
+
+def _through_tone_curve(seen: list, patches: dict):
+    """The sightings' corners fitted again in linear light where the marker's border shows that
+    the camera's tone curve moved its soft edges (``tone``): (sightings, the ToneFit or None).
+    A sighting whose sides cannot be fitted in those levels keeps its corners."""
+    from . import tone
+
+    fit = tone.fit_gamma([patches[i, mid] for i, mid, _, _ in seen])
+    if fit is None:
+        return seen, None
+    out = []
+    for i, mid, corners, ok in seen:
+        again, edges = tone.refit(patches[i, mid], fit.gamma)
+        out.append((i, mid, again if edges is not None else corners, ok))
+    return out, fit
 
 
 def _moving_marker(seen, image_height: int) -> int:
@@ -445,7 +478,7 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
     if K_dist is not None and K_dist[2] is not None and tuple(K_dist[2]) != (w, h):
         raise UserError(f"the intrinsics are for {K_dist[2][0]}x{K_dist[2][1]} images, the video is {w}x{h}")
     scan_progress = (lambda f: progress(0.85 * f)) if progress else None
-    seen, partial, samples, n_read, other_ids, narrow, blurs = _scan_video(video, marker, quiet, scan_progress)
+    seen, partial, samples, n_read, other_ids, narrow, blurs, patches = _scan_video(video, marker, quiet, scan_progress)
     if n_read == 0:
         raise UserError(f"video file has no readable frames: {video_path}")
     if not seen:
@@ -466,9 +499,10 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
                         f"frames of {video_path} (where it is, the detector's corners are off by a few per cent): print "
                         f"the marker with a white margin of a cell or more (1/{markers.cells_across(marker.dictionary)} "
                         "of its side) all round, or film it nearer or at a higher resolution")
-    tiny = 0
+    tiny, tone_fit = 0, None
     if len(refined) >= max(MIN_MARKER_FRAMES, len(seen) // 2):
         seen = refined  # the detector's own corners sit ~0.3-1 px inside: keep them out
+        seen, tone_fit = _through_tone_curve(seen, patches)
     else:  # with them too, but only where the marker is big enough for their bias to be small
         from . import markers
 
@@ -530,8 +564,8 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
             f"{short_sweep}: the rule holds only within that strip; the camera is fixed well enough (heights "
             f"±{100 * sigma:.1f} cm, 1 sigma, from the calibration where the marker went): {film} for more")
     fitted_blurs = [blurs[i, mid] for i, mid, _, ok in seen if ok]
-    report.setdefault("warnings", []).extend(soft_edge_warnings(fitted_blurs))
-    scale_sigma = edge_scale_sigma(fitted_blurs, [o["height_px"] for o in observations if o["refined"]])
+    report.setdefault("warnings", []).extend(soft_edge_warnings(fitted_blurs, tone_fit))
+    scale_sigma = edge_scale_sigma(fitted_blurs, [o["height_px"] for o in observations if o["refined"]], tone_fit)
     unrefined = sum(not o["refined"] for o in observations)
     if unrefined:
         report.setdefault("warnings", []).append(
@@ -545,6 +579,8 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
                 "frames_with_marker": len(observations), "marker_sightings_at_edge": partial,
                 "frames_edge_fit_failed": n_unrefined,
                 **({"edge_scale_sigma": scale_sigma} if scale_sigma else {}),
+                **({"tone_gamma": round(tone_fit.gamma, 3), "edge_shift_px": round(tone_fit.shift_px, 3)}
+                   if tone_fit else {}),
                 "other_marker_ids": [i for i in ids_seen if i != observations[0]["marker_id"]] + other_ids,
                 "intrinsics_given": K_dist is not None},
         marker=MarkerSpec(marker.size_m, marker.margin_m, marker.dictionary,

@@ -7,6 +7,10 @@ pixels of a band across each side of the black square, a blurred straight step e
 offset linear in ``a``), and intersects the four fitted lines. A symmetric blur (lens, pixel area,
 codec) moves the half-level of such a step nowhere, so the lines carry no inward bias.
 
+A blur in linear light through a camera's tone curve does move it, into the black; the black
+border, a bar one cell wide wherever a white cell touches it, says by how much
+(:func:`border_shifts`; ``tone`` takes the curve back).
+
 Corners are given in image order TL, TR, BR, BL (clockwise on screen), see :func:`order_corners`.
 """
 
@@ -345,3 +349,117 @@ def scan_dictionaries(gray_frames, names=COMMON_DICTIONARIES) -> dict[str, list[
             for marker_id, _ in detect(g, det):
                 found.setdefault(name, set()).add(marker_id)
     return {k: sorted(v) for k, v in found.items()}
+
+
+# ---------------------------------------------------------------------------------- the border as a bar
+def marker_cells(dictionary: str, marker_id: int) -> np.ndarray:
+    """The marker's cells, its black border included: (n, n) bool, True for white, as printed."""
+    d = get_dictionary(dictionary)
+    n = int(d.markerSize) + 2
+    return cv2.aruco.generateImageMarker(d, int(marker_id), n) > 127
+
+
+def _unit_homography(quad: np.ndarray, n: int) -> np.ndarray:
+    """Marker cell coordinates (u right, v down, 0..n) -> image pixels, through the quad TL TR BR BL."""
+    src = np.array([[0, 0], [n, 0], [n, n], [0, n]], np.float32)
+    return cv2.getPerspectiveTransform(src, np.asarray(quad, np.float32)).astype(np.float64)
+
+
+def _through(H: np.ndarray, pts) -> np.ndarray:
+    p = np.c_[np.asarray(pts, float).reshape(-1, 2), np.ones(len(np.asarray(pts).reshape(-1, 2)))] @ H.T
+    return p[:, :2] / p[:, 2:3]
+
+
+def oriented_cells(gray: np.ndarray, quad: np.ndarray, cells: np.ndarray) -> np.ndarray | None:
+    """``cells`` turned the way the marker lies in the image (its corners are in image order, not
+    the marker's own): the quarter turn whose white cells match the grey levels at the cells'
+    centres best; None when none matches clearly."""
+    n = cells.shape[0]
+    H = _unit_homography(quad, n)
+    uu, vv = np.meshgrid(np.arange(n) + 0.5, np.arange(n) + 0.5)
+    P = _through(H, np.c_[uu.ravel(), vv.ravel()]).astype(np.float32)
+    levels = cv2.remap(np.asarray(gray, np.float32), P[:, :1], P[:, 1:], cv2.INTER_LINEAR).ravel()
+    scores = [np.corrcoef(levels, np.rot90(cells, r).ravel().astype(float))[0, 1] for r in range(4)]
+    best = int(np.nanargmax(scores)) if np.any(np.isfinite(scores)) else -1
+    if best < 0 or not scores[best] > 0.8:
+        return None
+    return np.rot90(cells, best)
+
+
+def _side_cell(k: int, n: int, along: float, inward: float) -> tuple[float, float]:
+    """Side k's (top, right, bottom, left) coordinates -> cell coordinates (u, v)."""
+    return [(along, inward), (n - inward, along), (n - along, n - inward), (inward, n - along)][k]
+
+
+def border_shifts(gray: np.ndarray, quad: np.ndarray, edges: list[EdgeFit], cells: np.ndarray) -> np.ndarray:
+    """How far each fitted side sits inside the true one, in pixels, from the black border itself:
+    wherever a white cell touches the border, the border is a black bar one cell wide, and a
+    blurred two-edged bar (white, black, white, and black beyond where the next cell is black) is
+    fitted to the pixels across the middle half of that cell. Its centre lies half a cell inside
+    the true side; were the fitted side ``s`` px inside the true one, it would lie (half a cell -
+    s) inside the fitted side too, the cell being s / (n / 2) px wider than it looks:
+    ``s = (half a cell - centre) / (1 - 1 / n)``.
+    Under a symmetric blur in these grey levels both agree and ``s`` is ~0 (renders: 0.004 px);
+    blur in linear light through a tone curve moves every edge into the black (the outer one
+    inwards, the bar's inner one outwards), and ``s`` is that shift (see ``tone``).
+    ``quad``, ``edges``: :func:`refine_corners`'s; ``cells``: :func:`oriented_cells`."""
+    n = cells.shape[0]
+    H = _unit_homography(quad, n)
+    Hinv = np.linalg.inv(H)
+    g = np.asarray(gray, float)
+    hh, ww = g.shape
+    out = []
+    for k, edge in enumerate(edges):
+        for j in range(1, n - 1):
+            u, v = _side_cell(k, n, j + 0.5, 1.5)
+            if not cells[int(v), int(u)]:
+                continue  # a black cell: the border runs on into it, no bar
+            u2, v2 = _side_cell(k, n, j + 0.5, 2.5)
+            black_beyond = not cells[int(v2), int(u2)]
+            p_out, p_in = _through(H, [_side_cell(k, n, j + 0.5, 0.0), _side_cell(k, n, j + 0.5, 1.0)])
+            cell_px = float((p_in - p_out) @ (-edge.normal))
+            if cell_px < BAR_MIN_CELL_PX:
+                continue
+            box = _through(H, [_side_cell(k, n, a, d) for a in (j + 0.25, j + 0.75) for d in (-0.8, 2.2)])
+            x0, y0 = np.floor(box.min(axis=0)).astype(int)
+            x1, y1 = np.ceil(box.max(axis=0)).astype(int)
+            if x0 < 0 or y0 < 0 or x1 >= ww or y1 >= hh:
+                continue
+            yy, xx = np.mgrid[y0:y1 + 1, x0:x1 + 1]
+            P = np.c_[xx.ravel(), yy.ravel()].astype(float)
+            uv = _through(Hinv, P)
+            along = [uv[:, 0], uv[:, 1], n - uv[:, 0], n - uv[:, 1]][k]
+            inward = edge.offset - P @ edge.normal  # px inside the fitted side
+            use = ((along >= j + 0.25) & (along <= j + 0.75) & (inward >= -BAR_OUT * cell_px)
+                   & (inward <= (2.0 if black_beyond else 1.6) * cell_px))
+            if use.sum() < 8:
+                continue
+            centre = _bar_centre(inward[use], g[yy.ravel()[use], xx.ravel()[use]], cell_px, black_beyond)
+            if centre is not None:
+                out.append((0.5 * cell_px - centre) / (1 - 1 / n))
+    return np.array(out, float)
+
+
+BAR_MIN_CELL_PX = 1.2  # cells narrower than this give no bar
+BAR_OUT = 0.6  # the bar's pixels reach this many cells out of the side (the white around the marker)
+
+
+def _bar_centre(t: np.ndarray, val: np.ndarray, cell_px: float, black_beyond: bool) -> float | None:
+    """The centre of a blurred black bar across ``t`` (px, the bar expected over 0..cell_px, white
+    either side, black again from ~2 cells where ``black_beyond``), by least squares; None when the
+    fit fails or is not a bar of about a cell."""
+    def model(q):
+        a, b, c, log_sig, lo, hi = q
+        sp = np.sqrt(np.exp(2 * log_sig) + 1 / 12.0)
+        m = hi + (lo - hi) * ndtr((t - a) / sp) + (hi - lo) * ndtr((t - b) / sp)
+        return m + (lo - hi) * ndtr((t - c) / sp) if black_beyond else m
+
+    start = [0.0, cell_px, 2 * cell_px, np.log(0.5), np.percentile(val, 5), np.percentile(val, 95)]
+    try:
+        sol = least_squares(lambda q: model(q) - val, start, method="lm", max_nfev=200)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    a, b, c, log_sig, lo, hi = sol.x
+    if not (sol.status > 0 and hi - lo > 20 and 0.3 * cell_px < b - a < 1.7 * cell_px and abs(a) < 0.6 * cell_px):
+        return None
+    return float(0.5 * (a + b))
