@@ -2,8 +2,9 @@
 (H.264 as rendered) re-encoded as MPEG-4 part 2 (mp4v), Motion JPEG and JPEG frames at quality 50
 and 25, with only every 2nd or 3rd frame kept (12.5 and 8.3 fps: CCTV often records at 6-12),
 shrunk to 0.5 and 0.35 of its size (its marker video too: people 60-125 px tall, as on CCTV), with
-sensor noise (sigma 6 grey levels) or a 1 px blur added, measured with the calibration of its own
-marker video and scored against the truth. Prints one
+sensor noise (sigma 6 grey levels) or a 1 px blur added, or both videos blurred in linear light
+through a tone curve, measured with the calibration of its own marker video and scored against
+the truth. Prints one
 line per scene and variant: size, each person's error (cm), intervals covering the truth, people
 reported.
 
@@ -34,6 +35,12 @@ since (-0.0 and +0.3).
 Session 33 (the marker's edges kept to its white border, `markers._white_reach`): every figure the
 same within 0.1 cm but tilt18-720 at 0.35x (+1.09 -0.05, was +1.00 +0.66) and two-crossing at
 0.35x (+0.89 +2.24); present-from-frame-0's walker at quality 25 +2.43, still not covered.
+
+Session 34: both videos blurred 0.8 px in linear light through gamma 2.2 ("linear blur"; the
+marker's tone curve found and taken back, ``tone``, gamma 1.52-1.67): tilt18-720 +0.24 +0.93,
+two-crossing +0.36 +0.97, barrel +0.91 +0.60, present-from-frame-0 +0.94 +0.95, all covering
+(without taking the curve back: +3.23 +4.92, +3.80 +6.04, +4.04 +3.83, +4.47 +4.97; the people
+video's blur alone adds ~+0.3 cm, as the grey-level blur above).
 """
 
 from __future__ import annotations
@@ -64,19 +71,32 @@ DEFAULT_SCENES = ("tilt18-720", "two-crossing", "barrel", "present-from-frame-0"
 SCALES = (0.5, 0.35)  # frames shrunk so (the marker video too): people 60-125 px tall, as on CCTV
 NOISE_SIGMA = 6.0  # grey levels of sensor noise added (the renders have 2)
 BLUR_SIGMA = 1.0  # px of Gaussian blur (defocus, a soft lens)
+LINEAR_BLUR_SIGMA, TONE_GAMMA = 0.8, 2.2  # a blur in linear light through a tone curve: marker and people videos
 
 
-def shrunk(src: str, path: str, scale: float) -> float:
-    """``src`` with its frames ``scale`` times the size (area interpolation), as MJPG at ``path``;
-    returns its frame rate."""
+def linear_light_blur(frame: np.ndarray) -> np.ndarray:
+    """``frame`` blurred by LINEAR_BLUR_SIGMA px in linear light, as a lens blurs, then through the
+    tone curve ``linear ** (1 / TONE_GAMMA)``."""
+    linear = cv2.GaussianBlur((frame.astype(np.float32) / 255) ** TONE_GAMMA, (0, 0), LINEAR_BLUR_SIGMA)
+    return np.clip(255 * linear ** (1 / TONE_GAMMA) + 0.5, 0, 255).astype(np.uint8)
+
+
+def changed(src: str, path: str, change) -> float:
+    """``src`` with ``change`` applied to every frame, as MJPG at ``path``; returns its frame rate."""
     source, writer = VideoSource(src), None
     for _, frame in source.frames(quiet=True):
-        frame = cv2.resize(frame, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+        frame = change(frame)
         if writer is None:
             writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"MJPG"), source.info.fps, (frame.shape[1], frame.shape[0]))
         writer.write(frame)
     writer.release()
     return source.info.fps
+
+
+def shrunk(src: str, path: str, scale: float) -> float:
+    """``src`` with its frames ``scale`` times the size (area interpolation), as MJPG at ``path``;
+    returns its frame rate."""
+    return changed(src, path, lambda f: cv2.resize(f, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA))
 
 
 def degraded(src: str, folder: str) -> list[tuple[str, str, float, int, float]]:
@@ -161,14 +181,22 @@ def main(argv=None) -> int:
             shrunk(media["calibration"], path, scale)
             calibrations[scale] = calibrate_video(path, MarkerSpec(0.236, 0.034))
         try:
-            for how, path, fps, step, scale in degraded(media["people"], folder):
+            variants = degraded(media["people"], folder)
+            # a lens's blur in linear light through a tone curve, in both videos (the marker's taken back: ``tone``)
+            changed(media["calibration"], os.path.join(folder, "marker-linear.avi"), linear_light_blur)
+            calibrations["linear"] = calibrate_video(os.path.join(folder, "marker-linear.avi"), MarkerSpec(0.236, 0.034))
+            path = os.path.join(folder, "linear.avi")
+            variants.append((f"linear blur {LINEAR_BLUR_SIGMA:g} px", path, changed(media["people"], path, linear_light_blur),
+                             1, "linear"))
+            for how, path, fps, step, scale in variants:
                 ways = [("", calibrations[scale])]
-                if scale != 1.0:  # and with the true camera: the calibration's part apart from the measuring's
+                if scale not in (1.0, "linear"):  # and with the true camera: the calibration's part apart from the measuring's
                     camera = scaled_camera(scenes[name].camera, scale)
                     ways.append((", true camera", Calibration(camera.image_size, camera=camera)))
                 for also, calibration in ways:
                     result = pipeline.measure_video(path, calibration, pipeline.MeasureOptions(method="metric"), fps=fps)
-                    score = score_result(result, _truth_of(media["truth_data"]["people"], step, scale))
+                    score = score_result(result, _truth_of(media["truth_data"]["people"], step,
+                                                           1.0 if scale == "linear" else scale))
                     errors = " ".join("missed" if p.error_m is None else f"{100 * p.error_m:+.2f}" for p in score.people)
                     covered = sum(bool(p.covered) for p in score.people if p.error_m is not None)
                     print(f"{name:14s} {how + also:17s} {_size_kb(path):6d} KB  errors cm {errors}  covered {covered}/"
