@@ -366,8 +366,9 @@ def test_soft_marker_edges_through_a_tone_curve_are_measured_where_they_are(tmp_
     blur in linear light through a tone curve makes the black marker look small (tilt10-640's
     marker video blurred 0.8 px so: heights +6.2 cm). The calibration finds the curve from the
     marker's own border, fits the corners again through it and says so; the heights come out
-    right, their uncertainty keeps a share of the shift. Motion blur (the marker moving during
-    the exposure) is warned of; a sharp video gets neither warning and no curve."""
+    right, their uncertainty keeps a share of the shift. Whites clipped by overexposure move sharp
+    edges so too, and are taken back the same way. Motion blur (the marker moving during the
+    exposure) is warned of; a sharp video gets neither warning and no curve."""
     from stature import synth
     from stature.synth import VideoWriter
 
@@ -380,7 +381,11 @@ def test_soft_marker_edges_through_a_tone_curve_are_measured_where_they_are(tmp_
         linear = cv2.GaussianBlur((f.astype(np.float32) / 255) ** 2.2, (0, 0), 0.9)
         return np.clip(255 * linear ** (1 / 2.2) + 0.5, 0, 255).astype(np.uint8)
 
-    variants = {"soft": linear_light_blur, "moving": lambda f: cv2.filter2D(f, -1, np.ones((1, 4), np.float32) / 4)}
+    def overexposed(f):  # sharp, but the whites clipped (direct sunlight: "the white parts washed out")
+        return np.clip(1.5 * f.astype(np.float32) + 0.5, 0, 255).astype(np.uint8)
+
+    variants = {"soft": linear_light_blur, "moving": lambda f: cv2.filter2D(f, -1, np.ones((1, 4), np.float32) / 4),
+                "overexposed": overexposed}
     warned, cals = {}, {}
     for name, change in variants.items():
         with VideoWriter(str(tmp_path / f"{name}.mp4"), (640, 480), 25.0) as vw:
@@ -389,15 +394,18 @@ def test_soft_marker_edges_through_a_tone_curve_are_measured_where_they_are(tmp_
     for name in ("sharp", *variants):
         cals[name] = calibrate_video(str(tmp_path / f"{name}.mp4"), MarkerSpec(SIZE_M, MARGIN_M))
         warned[name] = " ".join(cals[name].camera_report["warnings"])
-    assert "edges are soft" not in warned["sharp"] and "moved during the exposure" not in warned["sharp"]
+    for words in ("edges are soft", "edges looked", "moved during the exposure"):
+        assert words not in warned["sharp"]
     assert "tone_gamma" not in cals["sharp"].source and "tone_gamma" not in cals["moving"].source
-    assert "edges are soft" in warned["soft"] and "tone curve" in warned["soft"]
+    assert "edges looked" in warned["soft"] and "tone curve" in warned["soft"]
     assert 1.3 < cals["soft"].source["tone_gamma"] < 2.4 and cals["soft"].source["edge_shift_px"] > 0.15
+    assert "edges looked" in warned["overexposed"] and cals["overexposed"].source["tone_gamma"] > 1.3
     assert "moved during the exposure" in warned["moving"] and "blurred sideways" in warned["moving"]
     dmin, dmax = swept_range_m(truth)
-    errors = {name: person_height_errors(cam, cals[name].camera, dmin, dmax) for name in ("sharp", "soft")}
+    errors = {name: person_height_errors(cam, cals[name].camera, dmin, dmax) for name in ("sharp", "soft", "overexposed")}
     assert abs(errors["sharp"].mean()) < 0.003, errors["sharp"].mean()
-    assert abs(errors["soft"].mean()) < 0.012, errors["soft"].mean()  # (+5.4 cm without the curve)
+    assert abs(errors["soft"].mean()) < 0.012, errors["soft"].mean()  # (+5.9 cm without the curve)
+    assert abs(errors["overexposed"].mean()) < 0.01, errors["overexposed"].mean()
     # the heights' calibration uncertainty carries the share of the shift that may remain
     from stature.heights import HeightMeter
 

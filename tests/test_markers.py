@@ -99,9 +99,11 @@ def test_corners_exact_on_area_sampled_markers(size_px, angle, blur):
 
 def test_the_border_tells_a_tone_curve_from_a_blur_and_takes_it_back():
     """A blur in the grey levels moves no edge, and the black border's bar agrees with the fitted
-    sides (shift ~0; a blur near a third of a cell moves them a little, and the bar says so). A blur in linear light through a tone curve (gamma 2.2) moves every edge into
-    the black: the fitted marker is small, the border says by how much, and the levels taken back
-    through the curve found from it (``tone.fit_gamma``) give the true corners again."""
+    sides (shift ~0; a blur near a third of a cell moves them a little, and the bar says so). A
+    blur in linear light through a tone curve (gamma 2.2) moves every edge into the black: the
+    fitted marker is small, the border says by how much, and the levels taken back through the
+    curve found from it (``tone.fit_gamma``) give the true corners again. So does a curve that
+    darkens edges blended in grey levels (gamma under 1), where the edges are sharp."""
     from stature import tone
 
     cells = markers.marker_cells("DICT_4X4_50", 1)
@@ -131,6 +133,21 @@ def test_the_border_tells_a_tone_curve_from_a_blur_and_takes_it_back():
         centre = truth.mean(axis=0)
         outward = np.linalg.norm(again - centre, axis=1) - np.linalg.norm(truth - centre, axis=1)
         assert edges is not None and abs(outward.mean()) < 0.1 and np.abs(again - truth).max() < 0.15, (outward, again - truth)
+    # edges blended in grey levels, then a curve that darkens the mid-tones: the sides sit outside
+    darkened = []
+    for size, angle in views:
+        img, truth = _marker_image(size, angle)
+        img = np.clip(255 * (img / 255.0) ** (1 / 0.6) + 0.5, 0, 255).astype(np.uint8)
+        darkened.append((tone.patch_around(img, markers.order_corners(truth) + (0.4, -0.3), cells),
+                         markers.order_corners(truth)))
+    fit = tone.fit_gamma([p for p, _ in darkened] * 8, blur_px=0.1)  # (0.604: corners 0.13 px out, now 0.006)
+    assert fit is not None and fit.shift_px < -0.05 and 0.5 < fit.gamma < 0.75, fit
+    for patch, truth in darkened:
+        again, edges = tone.refit(patch, fit.gamma)
+        assert edges is not None and np.abs(again - truth).max() < 0.06, again - truth
+    # ... but sides outside the true ones on soft edges may be the edge fit's own (a blur near a
+    # third of a cell): not taken for a curve
+    assert tone.fit_gamma([p for p, _ in darkened] * 8, blur_px=0.9) is None
 
 
 @pytest.mark.slow

@@ -394,29 +394,34 @@ def soft_edge_warnings(blurs: list, tone_fit=None) -> list[str]:
     across_rows, across_cols = _edge_blur(blurs)
     soft, sharp = max(across_rows, across_cols), min(across_rows, across_cols)
     out = []
-    if soft > SOFT_EDGE_PX and soft > MOTION_BLUR_RATIO * max(sharp, 0.1):
+    moving = soft > SOFT_EDGE_PX and soft > MOTION_BLUR_RATIO * max(sharp, 0.1)
+    if moving:
         out.append(f"the marker's edges are blurred {'up and down' if across_rows > across_cols else 'sideways'} "
                    f"({soft:.1f} px against {sharp:.1f} px the other way): it moved during the exposure, which can "
                    "make it read several per cent small; film with a shorter exposure, or stop the marker at each place")
-    elif tone_fit is not None:
-        out.append(f"the marker's edges are soft (blur {soft:.1f} px) and the camera's tone curve made them look "
-                   f"{tone_fit.shift_px:.2f} px inside the true ones; its curve (gamma {tone_fit.gamma:.2f}) was read off the "
-                   "marker's border and the corners fitted again without it: check the calibration with a person of "
-                   "known height, or film the marker in focus and good light, nearer or bigger")
-    elif soft > SOFT_EDGE_PX:
+    if tone_fit is not None:
+        inside = tone_fit.shift_px > 0
+        why = ("the camera's tone curve, or whites clipped by overexposure, moves soft black edges into the black"
+               if inside else "a tone curve that darkens the mid-tones moves the blended edges into the white")
+        out.append(f"the marker's edges looked {abs(tone_fit.shift_px):.2f} px {'inside' if inside else 'outside'} the "
+                   f"true ones (edge blur {soft:.1f} px): {why}; the curve was read off the marker's border (gamma "
+                   f"{tone_fit.gamma:.2f}) and the corners fitted again through it: check the calibration with a person "
+                   "of known height, or film the marker in focus, in even light and not overexposed")
+    elif soft > SOFT_EDGE_PX and not moving:
         out.append(f"the marker's edges are soft (blur {soft:.1f} px): with a camera's usual tone curve a soft "
                    "black edge looks thinner, the marker a few per cent small and heights as much too tall; film it "
                    "in focus and good light, nearer or bigger, or check the calibration with a person of known height")
     return out
 
 
-def _through_tone_curve(seen: list, patches: dict):
+def _through_tone_curve(seen: list, patches: dict, blurs: dict):
     """The sightings' corners fitted again in linear light where the marker's border shows that
-    the camera's tone curve moved its soft edges (``tone``): (sightings, the ToneFit or None).
-    A sighting whose sides cannot be fitted in those levels keeps its corners."""
+    the camera's tone curve moved its edges (``tone``): (sightings, the ToneFit or None). A
+    sighting whose sides cannot be fitted in those levels keeps its corners."""
     from . import tone
 
-    fit = tone.fit_gamma([patches[i, mid] for i, mid, _, _ in seen])
+    blur = max(_edge_blur([blurs[i, mid] for i, mid, _, _ in seen]))
+    fit = tone.fit_gamma([patches[i, mid] for i, mid, _, _ in seen], blur_px=blur)
     if fit is None:
         return seen, None
     out = []
@@ -502,7 +507,7 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
     tiny, tone_fit = 0, None
     if len(refined) >= max(MIN_MARKER_FRAMES, len(seen) // 2):
         seen = refined  # the detector's own corners sit ~0.3-1 px inside: keep them out
-        seen, tone_fit = _through_tone_curve(seen, patches)
+        seen, tone_fit = _through_tone_curve(seen, patches, blurs)
     else:  # with them too, but only where the marker is big enough for their bias to be small
         from . import markers
 

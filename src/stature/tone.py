@@ -12,10 +12,15 @@ bar one cell wide, whose centre lies half a cell inside the true side
 the bar's centre lies half a cell inside the fitted side; through the wrong curve the fitted side
 has moved in by ``s`` and the bar's centre has not. So the grey levels are taken back through
 ``level ** gamma`` (:func:`linearised`), and ``gamma`` is the root of the median shift
-(:func:`fit_gamma`); then the corners are fitted again in those levels. Sharp edges (the
-renders: blur 0.1-0.4 px, shift 0.004 px) leave the levels as they are.
+(:func:`fit_gamma`); then the corners are fitted again in those levels. The renders (edges
+blended in grey levels, shift -0.007 .. +0.015 px) are left as they are.
 
-The video above: shift 0.30 px at gamma 1, root gamma 1.7, heights -0.16 cm (+6.17 before).
+The same holds for whites clipped by overexposure (sharp edges, the marker 1.5x too bright: shift
++0.13 .. +0.19 px, heights +2.2 .. +5.8 cm) and for a curve that darkens the mid-tones of edges
+blended in grey levels (the sides outside the true ones: shift -0.10 px, heights -3.0 cm), taken
+back through a gamma under 1 where the edges are sharp.
+
+The video above: shift 0.30 px at gamma 1, root gamma 1.7, heights +0.02 cm (+6.17 before).
 """
 
 from __future__ import annotations
@@ -26,10 +31,14 @@ import numpy as np
 
 from . import markers
 
-MIN_SHIFT_PX = 0.06  # the median border shift (gamma 1) from which the levels are taken back
-# (renders: -0.03 .. +0.01; a grey-level blur of 0.8 px: -0.025, of 1.5 px: -0.06; 0.8 px in linear light: +0.30)
+MIN_SHIFT_PX = 0.04  # the median border shift (gamma 1) from which the levels are taken back
+# (the 91 rendered marker videos: -0.007 .. +0.015; H.264 at crf 30 +0.019, shrunk to half -0.021;
+# a blur in grey levels of 0.8 px -0.025, of 1.5 px -0.064; 0.8 px in linear light +0.30; whites
+# clipped by 1.25x / 1.5x overexposure +0.05 / +0.13 .. +0.19)
+SHARP_PX = 0.5  # a negative shift is taken back only on edges sharper than this (median fitted blur)
 MIN_SAMPLES = 40  # bars (white cells touching the border, over all frames) needed to judge
-MAX_GAMMA = 3.5  # the steepest curve looked for (sRGB is ~2.2)
+MAX_GAMMA = 6.0  # the steepest curve looked for (sRGB is ~2.2; whites clipped by overexposure read steeper)
+MIN_GAMMA = 0.3
 GAMMA_TOL = 0.02
 MAX_FRAMES = 48  # frames spread over the video that the root is found on
 
@@ -95,36 +104,41 @@ def border_shift(patches: list[MarkerPatch], gamma: float) -> tuple[float, int]:
     return (float(np.median(s)) if len(s) else float("nan")), int(len(s))
 
 
-def fit_gamma(patches: list[MarkerPatch]) -> ToneFit | None:
+def fit_gamma(patches: list[MarkerPatch], blur_px: float = 0.0) -> ToneFit | None:
     """The tone curve that puts the marker's fitted sides where its border says they are, from up
     to MAX_FRAMES patches spread over the video; None where the edges need nothing (a shift under
-    MIN_SHIFT_PX), too few bars were seen, or no curve up to MAX_GAMMA takes the shift away."""
+    MIN_SHIFT_PX either way), too few bars were seen, or no curve within MIN_GAMMA .. MAX_GAMMA
+    takes the shift away. Sides found outside the true ones (a curve that darkens the mid-tones
+    of edges blended in grey levels) are taken back only where the edges are sharp (``blur_px``,
+    the median fitted blur, under SHARP_PX): a heavy blur on a small marker moves them so too."""
     if len(patches) > MAX_FRAMES:
         patches = [patches[i] for i in np.linspace(0, len(patches) - 1, MAX_FRAMES).round().astype(int)]
     s1, bars = border_shift(patches, 1.0)
-    if not (bars >= MIN_SAMPLES and s1 >= MIN_SHIFT_PX):
+    if not (bars >= MIN_SAMPLES and (s1 >= MIN_SHIFT_PX or (s1 <= -MIN_SHIFT_PX and blur_px < SHARP_PX))):
         return None
-    lo, s_lo = 1.0, s1
-    hi = None
-    for g in (1.5, 2.0, 2.6, MAX_GAMMA):
+    sign = 1.0 if s1 > 0 else -1.0  # the shift falls as gamma rises
+    ladder = (1.5, 2.0, 2.6, 3.5, 4.5, MAX_GAMMA) if sign > 0 else (0.8, 0.65, 0.5, 0.4, MIN_GAMMA)
+    near, f_near = 1.0, s1 * sign  # f = the shift towards 0: > 0 on the near side of the root
+    far = None
+    for g in ladder:
         s, n = border_shift(patches, g)
         if not np.isfinite(s) or n < MIN_SAMPLES // 2:
             return None
-        if s <= 0:
-            hi, s_hi = g, s
+        if s * sign <= 0:
+            far, f_far = g, s * sign
             break
-        lo, s_lo = g, s
-    if hi is None:
+        near, f_near = g, s * sign
+    if far is None:
         return None
-    while hi - lo > GAMMA_TOL:  # regula falsi, kept from stalling by halving when it does
-        g = lo + (hi - lo) * s_lo / (s_lo - s_hi)
-        g = min(max(g, lo + 0.1 * (hi - lo)), hi - 0.1 * (hi - lo))
+    while abs(far - near) > GAMMA_TOL:  # regula falsi, kept from stalling by halving when it does
+        t = min(max(f_near / (f_near - f_far), 0.1), 0.9)
+        g = near + (far - near) * t
         s, _ = border_shift(patches, g)
         if not np.isfinite(s):
             return None
-        if s > 0:
-            lo, s_lo = g, s
+        if s * sign > 0:
+            near, f_near = g, s * sign
         else:
-            hi, s_hi = g, s
-    gamma = lo + (hi - lo) * s_lo / (s_lo - s_hi)
+            far, f_far = g, s * sign
+    gamma = near + (far - near) * f_near / (f_near - f_far)
     return ToneFit(float(gamma), s1, border_shift(patches, gamma)[0], bars)
