@@ -37,8 +37,8 @@ same within 0.1 cm but tilt18-720 at 0.35x (+1.09 -0.05, was +1.00 +0.66) and tw
 0.35x (+0.89 +2.24); present-from-frame-0's walker at quality 25 +2.43, still not covered.
 
 Session 34: both videos blurred 0.8 px in linear light through gamma 2.2 ("linear blur"; the
-marker's tone curve found and taken back, ``tone``, gamma 1.52-1.67): tilt18-720 +0.24 +0.93,
-two-crossing +0.36 +0.97, barrel +0.91 +0.60, present-from-frame-0 +0.94 +0.95, all covering
+marker's tone curve found and taken back, ``tone``, gamma 1.52-1.67): tilt18-720 +0.22 +0.93,
+two-crossing +0.36 +1.00, barrel +0.92 +0.71, present-from-frame-0 +0.99 +1.10, all covering
 (without taking the curve back: +3.23 +4.92, +3.80 +6.04, +4.04 +3.83, +4.47 +4.97; the people
 video's blur alone adds ~+0.3 cm, as the grey-level blur above).
 """

@@ -313,9 +313,13 @@ def marker_observation(frame: int, marker_id: int, corners: np.ndarray, image_si
             "refined": bool(refined)}
 
 
-def _scan_video(video, marker: MarkerSpec, quiet: bool, progress):
-    """Per-frame marker corners (refined), frames kept for a dictionary scan, partial sightings."""
+def _scan_video(video, marker: MarkerSpec, quiet: bool, progress, gamma: float = 1.0):
+    """Per-frame marker corners (refined), frames kept for a dictionary scan, partial sightings.
+    ``gamma`` other than 1: the levels taken back through that tone curve first (``tone``), for
+    the detector (8 bits) and the edge fit (no patches are kept then)."""
     from . import markers, tone
+
+    lut = None if gamma == 1.0 else np.clip(255 * (np.arange(256) / 255.0) ** gamma + 0.5, 0, 255).astype(np.uint8)
 
     try:
         detector = markers.make_detector(marker.dictionary)
@@ -331,18 +335,19 @@ def _scan_video(video, marker: MarkerSpec, quiet: bool, progress):
         gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
         if index % sample_every == 0 and len(samples) < 4:
             samples.append(gray)
-        for marker_id, corners in markers.detect(gray, detector):
+        levels = gray if lut is None else tone.linearised(gray, gamma)
+        for marker_id, corners in markers.detect(gray if lut is None else cv2.LUT(gray, lut), detector):
             if marker.marker_id is not None and marker_id != marker.marker_id:
                 other_ids.add(marker_id)
                 continue
             if not markers.wholly_inside(corners, (w, h), EDGE_BORDER_PX):
                 partial += 1
                 continue
-            refined, edges = markers.refine_corners(gray, corners, cells)
+            refined, edges = markers.refine_corners(levels, corners, cells)
             seen.append((index, marker_id, refined, edges is not None))
-            if edges is None and markers.white_too_narrow(gray, corners, cells):
+            if edges is None and markers.white_too_narrow(levels, corners, cells):
                 narrow.add((index, marker_id))
-            if edges is not None:
+            if edges is not None and lut is None:
                 blurs[(index, marker_id)] = [e.sigma for e in edges]
                 if marker_id not in cells_of:
                     cells_of[marker_id] = markers.marker_cells(marker.dictionary, marker_id)
@@ -508,6 +513,11 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
     if len(refined) >= max(MIN_MARKER_FRAMES, len(seen) // 2):
         seen = refined  # the detector's own corners sit ~0.3-1 px inside: keep them out
         seen, tone_fit = _through_tone_curve(seen, patches, blurs)
+        if tone_fit is not None:  # the video again through the curve: the detector finds the soft markers too
+            again = [x for x in _scan_video(video, marker, True, None, tone_fit.gamma)[0] if x[1] == seen[0][1]]
+            if sum(ok for *_, ok in again) > len(seen):
+                n_unrefined = sum(not ok for *_, ok in again)
+                seen = [x for x in again if x[3]]
     else:  # with them too, but only where the marker is big enough for their bias to be small
         from . import markers
 
@@ -568,7 +578,7 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
         report.setdefault("warnings", []).append(
             f"{short_sweep}: the rule holds only within that strip; the camera is fixed well enough (heights "
             f"±{100 * sigma:.1f} cm, 1 sigma, from the calibration where the marker went): {film} for more")
-    fitted_blurs = [blurs[i, mid] for i, mid, _, ok in seen if ok]
+    fitted_blurs = [blurs[i, mid] for i, mid, _, ok in seen if ok and (i, mid) in blurs]  # (as first seen)
     report.setdefault("warnings", []).extend(soft_edge_warnings(fitted_blurs, tone_fit))
     scale_sigma = edge_scale_sigma(fitted_blurs, [o["height_px"] for o in observations if o["refined"]], tone_fit)
     unrefined = sum(not o["refined"] for o in observations)

@@ -12,7 +12,9 @@ bar one cell wide, whose centre lies half a cell inside the true side
 the bar's centre lies half a cell inside the fitted side; through the wrong curve the fitted side
 has moved in by ``s`` and the bar's centre has not. So the grey levels are taken back through
 ``level ** gamma`` (:func:`linearised`), and ``gamma`` is the root of the median shift
-(:func:`fit_gamma`); then the corners are fitted again in those levels. The renders (edges
+(:func:`fit_gamma`); then the corners are fitted again in those levels, and the video is scanned
+again through the curve (``calibration``: the detector misses soft far markers in the video's own
+levels: 44 of 180 frames at 1.1 px in linear light, 142 through the curve). The renders (edges
 blended in grey levels, shift -0.007 .. +0.015 px) are left as they are.
 
 The same holds for whites clipped by overexposure (sharp edges, the marker 1.5x too bright: shift
@@ -20,7 +22,7 @@ The same holds for whites clipped by overexposure (sharp edges, the marker 1.5x 
 blended in grey levels (the sides outside the true ones: shift -0.10 px, heights -3.0 cm), taken
 back through a gamma under 1 where the edges are sharp.
 
-The video above: shift 0.30 px at gamma 1, root gamma 1.7, heights +0.02 cm (+6.17 before).
+The video above: shift 0.30 px at gamma 1, root gamma 1.7, heights +0.51 cm (+6.17 before).
 """
 
 from __future__ import annotations
