@@ -319,7 +319,7 @@ def _scan_video(video, marker: MarkerSpec, quiet: bool, progress, gamma: float =
     the detector (8 bits) and the edge fit (no patches are kept then)."""
     from . import markers, tone
 
-    lut = None if gamma == 1.0 else np.clip(255 * (np.arange(256) / 255.0) ** gamma + 0.5, 0, 255).astype(np.uint8)
+    lut = None if gamma == 1.0 else tone.linearised(np.arange(256), gamma).round().astype(np.uint8)
 
     try:
         detector = markers.make_detector(marker.dictionary)
