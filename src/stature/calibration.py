@@ -361,7 +361,8 @@ SOFT_EDGE_PX = 0.6  # the marker's fitted edge blur (1 sigma, px) over which the
 # fit then finds the black marker small. tilt10-640's marker video blurred by 0.8 px in linear
 # light (gamma 2.2) read heights +6.2 cm (+0.5 cm with the same blur in grey levels)
 TONE_RESIDUAL = 0.25  # where the tone curve was taken back (``tone``), the share of the shift it took
-# away that may remain (1 sigma): measured below
+# away that may remain (1 sigma; 57 marker videos blurred in linear light, overexposed or darkened:
+# their height errors over it rms 0.85, 2 beyond 1.96; docs/accuracy-log.md, session 34)
 MOTION_BLUR_RATIO = 2.5  # edges this many times softer one way than the other: motion blur
 EDGE_SHIFT_PER_BLUR = 0.4  # how far (in blur sigmas) soft edges may sit inside the true ones, each
 # (the video above: markers 3.4 % small, 20 px tall, blur 0.86 px): with soft edges the heights
