@@ -420,21 +420,26 @@ def soft_edge_warnings(blurs: list, tone_fit=None) -> list[str]:
     return out
 
 
-def _through_tone_curve(seen: list, patches: dict, blurs: dict):
-    """The sightings' corners fitted again in linear light where the marker's border shows that
-    the camera's tone curve moved its edges (``tone``): (sightings, the ToneFit or None). A
-    sighting whose sides cannot be fitted in those levels keeps its corners."""
+def _through_tone_curve(seen: list, patches: dict, blurs: dict, video, marker: MarkerSpec):
+    """The sightings fitted again in linear light where the marker's border shows that the camera's
+    tone curve moved its edges (``tone``): (sightings, the ToneFit or None, the sightings whose
+    edge fit failed or None). The video is scanned again through the curve (the detector finds the
+    soft far markers too); where that fits fewer, the sightings' own patches are fitted again, one
+    whose sides cannot be fitted in those levels keeping its corners."""
     from . import tone
 
     blur = max(_edge_blur([blurs[i, mid] for i, mid, _, _ in seen]))
     fit = tone.fit_gamma([patches[i, mid] for i, mid, _, _ in seen], blur_px=blur)
     if fit is None:
-        return seen, None
+        return seen, None, None
+    again = [x for x in _scan_video(video, marker, True, None, fit.gamma)[0] if x[1] == seen[0][1]]
+    if sum(ok for *_, ok in again) > len(seen):
+        return [x for x in again if x[3]], fit, sum(not ok for *_, ok in again)
     out = []
     for i, mid, corners, ok in seen:
-        again, edges = tone.refit(patches[i, mid], fit.gamma)
-        out.append((i, mid, again if edges is not None else corners, ok))
-    return out, fit
+        refit, edges = tone.refit(patches[i, mid], fit.gamma)
+        out.append((i, mid, refit if edges is not None else corners, ok))
+    return out, fit, None
 
 
 def _moving_marker(seen, image_height: int) -> int:
@@ -513,12 +518,9 @@ def calibrate_video(video_path: str, marker: MarkerSpec, rule: str | None = None
     tiny, tone_fit = 0, None
     if len(refined) >= max(MIN_MARKER_FRAMES, len(seen) // 2):
         seen = refined  # the detector's own corners sit ~0.3-1 px inside: keep them out
-        seen, tone_fit = _through_tone_curve(seen, patches, blurs)
-        if tone_fit is not None:  # the video again through the curve: the detector finds the soft markers too
-            again = [x for x in _scan_video(video, marker, True, None, tone_fit.gamma)[0] if x[1] == seen[0][1]]
-            if sum(ok for *_, ok in again) > len(seen):
-                n_unrefined = sum(not ok for *_, ok in again)
-                seen = [x for x in again if x[3]]
+        seen, tone_fit, failed_again = _through_tone_curve(seen, patches, blurs, video, marker)
+        if failed_again is not None:
+            n_unrefined = failed_again
     else:  # with them too, but only where the marker is big enough for their bias to be small
         from . import markers
 
